@@ -1,0 +1,1 @@
+"""Hardware models: SimPy processes for the boards and the wires between them."""

@@ -1,0 +1,1 @@
+"""Software that runs on each board, written against a small HAL (no SimPy, no plant)."""

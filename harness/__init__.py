@@ -1,0 +1,1 @@
+"""Everything a user drives: scenarios, runs, traces, reports and the command line."""

@@ -1,0 +1,1 @@
+"""Sub-commands of robodoc-emu, one module each (see harness.cli.COMMANDS)."""

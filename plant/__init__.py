@@ -1,0 +1,1 @@
+"""The physical world: robot mechanics, sensor physics and the contact environment (no SimPy)."""
