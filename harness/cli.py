@@ -1,0 +1,67 @@
+"""`robodoc-emu`: the one entry point.  Each sub-command is a module in `harness.commands`
+exposing `HELP` (one line), `add_arguments(parser)` and `main(args) -> int`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from harness.errors import UsageError
+
+# name -> module; the order is the order of `robodoc-emu --help`.
+COMMANDS: dict[str, str] = {
+    "run": "harness.commands.run",
+    "scenarios": "harness.commands.scenarios",
+    "trace": "harness.commands.trace",
+    "dbc": "harness.commands.dbc",
+    "bench": "harness.commands.bench",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse exits 2 as well; keep it to one line
+        self.print_usage(sys.stderr)
+        raise SystemExit(f"{self.prog}: error: {message}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="robodoc-emu",
+        description="Discrete-event emulator of the ROBODOC controller: boards, CAN bus, "
+        "dual-port memory and relay, closed around a physics plant.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, modname in COMMANDS.items():
+        try:
+            mod = importlib.import_module(modname)
+        except ModuleNotFoundError as exc:
+            if exc.name != modname:
+                raise
+            continue  # command not built yet
+        p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(_main=mod.main)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse, dispatch, and turn user errors into one line on stderr with exit code 2."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_main", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._main(args) or 0)
+    except UsageError as exc:
+        print(f"robodoc-emu {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("robodoc-emu: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
