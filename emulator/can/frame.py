@@ -1,0 +1,239 @@
+"""Classic CAN 2.0A/2.0B data and remote frames and their exact length on the wire.
+
+Layout of a frame, bit 0 = SOF (ISO 11898-1, classic format):
+
+    base (2.0A):     SOF | ID[10:0] | RTR | IDE=0 | r0 | DLC[3:0] | DATA | CRC[14:0]
+    extended (2.0B): SOF | ID[28:18] | SRR=1 | IDE=1 | ID[17:0] | RTR | r1 | r0 | DLC | DATA | CRC
+    then, never stuffed: CRC delimiter | ACK slot | ACK delimiter | EOF x7 | intermission x3
+
+The CRC-15 (polynomial 0x4599, initial value 0) covers the unstuffed bits SOF..DATA.  Stuffing
+covers SOF..CRC: after five equal bits the complement is inserted, and the inserted bit counts
+toward the next run (so ``00000 1111`` becomes ``00000 1 1111 0``).
+
+The length functions are cached because the bus asks for them once per frame; the uncached
+path works on Python ints and run lengths rather than bit by bit, so a cache miss stays cheap.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+CRC15_POLY = 0x4599
+"""x^15 + x^14 + x^10 + x^8 + x^7 + x^4 + x^3 + 1, without the x^15 term."""
+
+STD_ID_MAX = 0x7FF
+EXT_ID_MAX = 0x1FFFFFFF
+
+# Fixed-form tail after the CRC sequence: CRC delimiter, ACK slot, ACK delimiter, 7 EOF bits.
+_TAIL_TO_EOF = 1 + 1 + 1 + 7
+INTERMISSION_BITS = 3
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A classic CAN frame as the application sees it.
+
+    ``dlc`` is derived from ``data`` for data frames; for remote frames (``rtr=True``) ``data``
+    must be empty and ``dlc`` is the requested length (0..8).
+    """
+
+    can_id: int
+    data: bytes = b""
+    extended: bool = False
+    rtr: bool = False
+    dlc: int = field(default=-1)
+
+    def __post_init__(self) -> None:
+        limit = EXT_ID_MAX if self.extended else STD_ID_MAX
+        if not 0 <= self.can_id <= limit:
+            raise ValueError(f"CAN id {self.can_id:#x} out of range for "
+                             f"{'29' if self.extended else '11'}-bit identifiers")
+        if not isinstance(self.data, bytes):
+            # Accept bytearray/list for convenience, but store immutable bytes (hashable key).
+            object.__setattr__(self, "data", bytes(self.data))
+        if self.rtr:
+            if self.data:
+                raise ValueError("a remote frame carries no data")
+            dlc = 0 if self.dlc < 0 else self.dlc
+        else:
+            if self.dlc not in (-1, len(self.data)):
+                raise ValueError(f"dlc {self.dlc} does not match {len(self.data)} data bytes")
+            dlc = len(self.data)
+        if not 0 <= dlc <= 8:
+            raise ValueError(f"classic CAN carries 0..8 bytes, got dlc {dlc}")
+        object.__setattr__(self, "dlc", dlc)
+
+
+def _crc15_table() -> tuple[int, ...]:
+    """Byte-at-a-time table for CRC-15 (MSB first)."""
+    table = []
+    for byte in range(256):
+        reg = byte << 7
+        for _ in range(8):
+            reg = ((reg << 1) ^ CRC15_POLY) if reg & 0x4000 else (reg << 1)
+            reg &= 0x7FFF
+        table.append(reg)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc15_table()
+
+
+def crc15(value: int, nbits: int) -> int:
+    """CRC-15/CAN of the ``nbits`` low bits of ``value``, most significant bit first."""
+    crc = 0
+    lead = nbits % 8
+    # The header is not byte aligned: feed the leading bits one at a time, then whole bytes.
+    for i in range(nbits - 1, nbits - 1 - lead, -1):
+        fb = ((value >> i) & 1) ^ (crc >> 14)
+        crc = ((crc << 1) & 0x7FFF) ^ (CRC15_POLY if fb else 0)
+    for shift in range(nbits - lead - 8, -1, -8):
+        byte = (value >> shift) & 0xFF
+        crc = ((crc << 8) & 0x7FFF) ^ _CRC_TABLE[((crc >> 7) ^ byte) & 0xFF]
+    return crc
+
+
+def unstuffed_bits(can_id: int, extended: bool, rtr: bool, dlc: int,
+                   data: bytes) -> tuple[int, int]:
+    """The bits SOF..CRC before stuffing, as ``(value, nbits)`` with SOF as the top bit."""
+    if extended:
+        # SOF=0, base id, SRR=1, IDE=1, id extension, RTR, r1=0, r0=0
+        v = can_id >> 18
+        v = (v << 2) | 0b11
+        v = (v << 18) | (can_id & 0x3FFFF)
+        v = (v << 3) | (int(rtr) << 2)
+        n = 1 + 11 + 2 + 18 + 3
+    else:
+        # SOF=0, id, RTR, IDE=0, r0=0
+        v = (can_id << 3) | (int(rtr) << 2)
+        n = 1 + 11 + 3
+    v = (v << 4) | dlc
+    n += 4
+    if not rtr and data:
+        v = (v << (8 * len(data))) | int.from_bytes(data, "big")
+        n += 8 * len(data)
+    v = (v << 15) | crc15(v, n)
+    return v, n + 15
+
+
+_RUNS = re.compile(r"0+|1+")
+
+
+def count_stuff_bits(value: int, nbits: int) -> int:
+    """Stuff bits the transmitter inserts into the ``nbits``-bit stream ``value``.
+
+    Works on runs of equal bits: a run of L bits whose value matches a stuff bit just inserted
+    starts with a count of 1, so its first stuff bit comes after 5 - carry bits, then every 5.
+    """
+    stuff = 0
+    carry = 0
+    for run in _RUNS.findall(format(value, f"0{nbits}b")):
+        first = 5 - carry
+        length = len(run)
+        if length >= first:
+            extra = length - first
+            stuff += 1 + extra // 5
+            # A stuff bit right at the end of the run is the complement, i.e. the next run's
+            # value: it counts as the first bit of that run.
+            carry = 1 if extra % 5 == 0 else 0
+        else:
+            carry = 0
+    return stuff
+
+
+@lru_cache(maxsize=1 << 16)
+def _stuffed_len(can_id: int, extended: bool, rtr: bool, dlc: int, data: bytes) -> int:
+    value, n = unstuffed_bits(can_id, extended, rtr, dlc, data)
+    return n + count_stuff_bits(value, n)
+
+
+def stuffed_len(frame: Frame) -> int:
+    """Bits SOF..end of CRC sequence on the wire, stuff bits included."""
+    return _stuffed_len(frame.can_id, frame.extended, frame.rtr, frame.dlc, frame.data)
+
+
+def eof_bits(frame: Frame) -> int:
+    """Bits from SOF to the end of EOF (the instant receivers get the frame)."""
+    return _stuffed_len(frame.can_id, frame.extended, frame.rtr, frame.dlc,
+                        frame.data) + _TAIL_TO_EOF
+
+
+def frame_bits(frame: Frame) -> int:
+    """Bits the frame occupies the bus, SOF to the end of the 3-bit intermission."""
+    return _stuffed_len(frame.can_id, frame.extended, frame.rtr, frame.dlc,
+                        frame.data) + _TAIL_TO_EOF + INTERMISSION_BITS
+
+
+def ack_slot_index(frame: Frame) -> int:
+    """Bit index (SOF = 0) of the ACK slot."""
+    return stuffed_len(frame) + 1
+
+
+def arbitration_key(frame: Frame) -> int:
+    """The arbitration bits as an int; the numerically smaller key wins (dominant = 0).
+
+    Base:     ID[10:0] RTR IDE=0 (then padding)
+    Extended: ID[28:18] SRR=1 IDE=1 ID[17:0] RTR
+    A base frame beats an extended one with the same top 11 bits (its RTR or IDE is dominant
+    where the extended frame sends SRR/IDE recessive); a data frame beats a remote frame.
+    """
+    if frame.extended:
+        i = frame.can_id
+        return ((i >> 18) << 21) | (0b11 << 19) | ((i & 0x3FFFF) << 1) | int(frame.rtr)
+    return (frame.can_id << 21) | (int(frame.rtr) << 20)
+
+
+# --- field map, used only on the (rare) error path to say where an error hit -----------------
+
+def field_layout(frame: Frame) -> list[tuple[str, int]]:
+    """Unstuffed fields SOF..CRC as ``(name, width)`` in wire order."""
+    fields: list[tuple[str, int]] = [("SOF", 1)]
+    if frame.extended:
+        fields += [("ID28_21", 8), ("ID20_18", 3), ("SRTR", 1), ("IDE", 1), ("ID17_13", 5),
+                   ("ID12_05", 8), ("ID04_00", 5), ("RTR", 1), ("RES1", 1), ("RES0", 1)]
+    else:
+        fields += [("ID28_21", 8), ("ID20_18", 3), ("RTR", 1), ("IDE", 1), ("RES0", 1)]
+    fields.append(("DLC", 4))
+    if not frame.rtr and frame.dlc:
+        fields.append(("DATA", 8 * frame.dlc))
+    fields.append(("CRC_SEQ", 15))
+    return fields
+
+
+def field_at(frame: Frame, bit: int) -> str:
+    """Name of the field that stuffed bit index ``bit`` (SOF = 0) belongs to.
+
+    Stuff bits belong to the field of the bit before them.  Names follow the SocketCAN
+    location names (``linux/can/error.h``: CAN_ERR_PROT_LOC_*).
+    """
+    value, n = unstuffed_bits(frame.can_id, frame.extended, frame.rtr, frame.dlc, frame.data)
+    # Walk the stream bit by bit, tracking where each wire bit came from.
+    owner: list[int] = []
+    prev, count = -1, 0
+    for i in range(n - 1, -1, -1):
+        b = (value >> i) & 1
+        count = count + 1 if b == prev else 1
+        prev = b
+        owner.append(n - 1 - i)
+        if count == 5:
+            owner.append(n - 1 - i)  # the stuff bit
+            prev, count = 1 - b, 1
+    if bit < len(owner):
+        src = owner[bit]
+        pos = 0
+        for name, width in field_layout(frame):
+            if src < pos + width:
+                return name
+            pos += width
+    tail = bit - len(owner)
+    if tail == 0:
+        return "CRC_DEL"
+    if tail == 1:
+        return "ACK"
+    if tail == 2:
+        return "ACK_DEL"
+    if tail < 10:
+        return "EOF"
+    return "INTERM"
