@@ -15,7 +15,7 @@ all take part.
 from __future__ import annotations
 
 from collections.abc import Callable
-from heapq import heappop
+from heapq import heappop, heappush
 from typing import Any
 
 import can
@@ -227,7 +227,11 @@ class CanBus:
         self._start(best, now)
 
     def _start(self, tx: CanController, t0: int) -> None:
-        frame = tx._q[0][2]
+        # Take the frame out of the queue while it is on the wire: a higher-priority frame
+        # queued meanwhile must not be mistaken for it.  An error puts it back (retransmission).
+        entry = heappop(tx._q)
+        tx._inflight = entry
+        frame = entry[2]
         n_eof = eof_bits(frame)
         bit = self.bit_ns
         self._tx = tx
@@ -262,7 +266,7 @@ class CanBus:
         tx = self._tx
         frame = self._frame
         assert tx is not None and frame is not None
-        heappop(tx._q)
+        tx._inflight = None
         tx.tx_ok += 1
         if tx.tec:
             tx.tec -= 1
@@ -369,6 +373,9 @@ class CanBus:
         assert tx is not None and frame is not None and self._err is not None
         err, ack_error, dominant, first, deltas, k = self._err
         self._err = None
+        if tx._inflight is not None:
+            heappush(tx._q, tx._inflight)  # automatic retransmission, same place in the queue
+            tx._inflight = None
         for c, dtec, drec in deltas:
             c.tec += dtec
             c.rec += drec

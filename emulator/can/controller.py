@@ -41,7 +41,7 @@ class CanController:
         "bus", "name", "index", "on_receive", "on_tx_done", "on_state_change",
         "tx_queue_len", "tec", "rec", "state",
         "tx_ok", "rx_ok", "tx_errors", "rx_errors",
-        "_q", "_seq", "_delayed", "_level", "_suspend_until",
+        "_q", "_inflight", "_seq", "_delayed", "_level", "_suspend_until",
         "_boff_from", "_boff_count", "_boff_token",
     )
 
@@ -67,6 +67,7 @@ class CanController:
         self.rx_errors = 0
         # Heap of (arbitration key, sequence, frame): lowest id first, FIFO among equal ids.
         self._q: list[tuple[int, int, Frame]] = []
+        self._inflight: tuple[int, int, Frame] | None = None  # the frame on the wire
         self._seq = 0
         self._delayed = 0
         self._level = 0  # 0 active, 1 warning, 2 passive, 3 bus-off (SocketCAN's view)
@@ -83,7 +84,7 @@ class CanController:
 
     def send(self, frame: Frame) -> bool:
         """Queue a frame for transmission.  False if the queue is full or the node is bus-off."""
-        if self.state is BUS_OFF or len(self._q) + self._delayed >= self.tx_queue_len:
+        if self.state is BUS_OFF or self.pending + self._delayed >= self.tx_queue_len:
             return False
         bus = self.bus
         if bus._queue_hooks:
@@ -104,7 +105,7 @@ class CanController:
     @property
     def pending(self) -> int:
         """Frames waiting in the TX queue (including one being transmitted)."""
-        return len(self._q)
+        return len(self._q) + (self._inflight is not None)
 
     @property
     def warning(self) -> bool:
