@@ -34,9 +34,10 @@ class CandumpLogWriter(CanutilsLogWriter):
     """candump `-L` writer that keeps what python-can's writer drops.
 
     - Error frames: python-can writes every error frame as `20000080#...`; this writes the
-      message's SocketCAN error class (`arbitration_id`) as candump does, with
-      CAN_ERR_BUSERROR set (every error frame on the wire is a bus error, and python-can's
-      reader only recognises an error frame by that bit).
+      message's SocketCAN error class (`arbitration_id`) and data as candump does, with
+      CAN_ERR_BUSERROR added: python-can's reader recognises an error frame only by that bit
+      and would read e.g. a controller-state frame `20000204#...` as an extended data frame.
+      The exact class (without the added bit) is kept by `.pcap`, `.blf` and `.csv`.
     - Remote frames: the DLC is written (`123#R5`), as can-utils >= 2020 and python-can's and
       cantools' readers understand; python-can writes a bare `R`, which reads back as DLC 0.
     """

@@ -173,7 +173,7 @@ def test_tshark_reads_error_frames(tmp_path):
                           "-e", "can.err.prot"], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     flags = [ln.split("\t")[0] for ln in res.stdout.splitlines()]
-    assert flags.count("1") + flags.count("True") == 2
+    assert flags.count("1") + flags.count("True") == 3
 
 
 def test_reader_rejects_other_link_types(tmp_path):

@@ -63,7 +63,7 @@ def test_prints_candump_lines(log, capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("(1767225600.124580) ") and " can0 100# R" in out[0]
     assert sum(" can0 10" in ln for ln in out) == 9
-    assert sum("#" in ln and ln.split()[2].startswith("2000") for ln in out) == 2  # errors
+    assert sum("#" in ln and ln.split()[2].startswith("2000") for ln in out) == 3  # errors
 
 
 def test_decode_prints_signals_with_units(tmp_path, capsys):
@@ -129,7 +129,7 @@ def test_convert_each_format_reads_back(log, tmp_path, capsys):
         assert run_cli(["trace", str(log), "--convert", str(out)]) == 0
         got = [(m.arbitration_id, m.is_error_frame) for m in read_trace(out)]
         assert [g for g in got if not g[1]] == [r for r in ref if not r[1]], ext
-        assert sum(g[1] for g in got) == 2
+        assert sum(g[1] for g in got) == 3
 
 
 def _bad_inputs(tmp_path, log):

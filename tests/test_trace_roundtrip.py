@@ -2,7 +2,8 @@
 
 Format limitations found (python-can 4.6), checked below rather than hidden:
 - error frames: `.log` and `.asc` readers return a bare error frame (no class, no data;
-  `harness.trace.CandumpLogReader` recovers them from `.log`); `.blf` and `.csv` keep both;
+  `harness.trace.CandumpLogReader` recovers them from `.log`, where the class always carries
+  CAN_ERR_BUSERROR so that python-can sees an error frame); `.blf` and `.csv` keep both;
 - channel: `.asc` and `.blf` store channel numbers, `.csv` none; only `.log` keeps `can0`.
 """
 
@@ -55,6 +56,9 @@ def synthetic() -> list[SimMessage]:
         data=bytes([0, 0, 0x01, 0, 0, 0, 0, 0]))
     add(arbitration_id=0xC8, is_extended_id=False, is_error_frame=True, dlc=8,
         data=bytes([0, 0, 0x04, 0, 0, 0, 0, 0]))
+    # controller state (CAN_ERR_CRTL | CAN_ERR_CNT, error passive, TEC 128): no bus error bit
+    add(arbitration_id=0x204, is_extended_id=False, is_error_frame=True, dlc=8,
+        data=bytes([0, 0x20, 0, 0, 0, 0, 128, 0]))
     return msgs
 
 
@@ -106,10 +110,11 @@ def test_log_error_frames_keep_class_and_data(tmp_path):
     write(path, msgs)
     text = path.read_text()
     assert "20000088#0000010000000000" in text and "200000C8#0000040000000000" in text
+    assert "20000284#0020000000008000" in text  # CAN_ERR_BUSERROR added, see CandumpLogWriter
     assert "200#R0" not in text and "201#R1" in text  # RTR DLC kept, bare R for DLC 0
     errs = [m for m in CandumpLogReader(path) if m.is_error_frame]
     assert [(m.arbitration_id, bytes(m.data)) for m in errs] == \
-        [(m.arbitration_id, bytes(m.data)) for m in msgs if m.is_error_frame]
+        [(m.arbitration_id | 0x80, bytes(m.data)) for m in msgs if m.is_error_frame]
 
 
 def test_log_is_deterministic(tmp_path):
@@ -130,7 +135,7 @@ def test_log2asc_accepts_log(tmp_path):
     assert res.returncode == 0, res.stderr
     lines = [ln.split() for ln in out.read_text().splitlines()[3:] if ln.strip()]
     assert len(lines) == len(msgs)
-    assert sum(ln[2] == "ErrorFrame" for ln in lines) == 2
+    assert sum(ln[2] == "ErrorFrame" for ln in lines) == 3
     # log2asc's view of each data/remote frame: id, r/d, dlc
     for m, ln in zip(msgs, lines, strict=True):
         if m.is_error_frame:
