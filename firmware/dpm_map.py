@@ -16,6 +16,11 @@ FORCE_T_HI = 0x002  # high word
 FORCE_RAW = 0x003  # 6 words: raw A/D counts Fx Fy Fz Mx My Mz (signed)
 FORCE_FT = 0x009  # 6 words: scaled Fx Fy Fz (FORCE_SCALE_N) Mx My Mz (TORQUE_SCALE_NM)
 FORCE_BLOCK_LEN = 15  # words FORCE_SEQ .. FORCE_FT+5
+# Trailing copy of the sequence counter (added by the firmware owner for torn-read detection).
+# The SP writes FORCE_SEQ_END first, then the data words, then FORCE_SEQ last; a reader that
+# reads FORCE_SEQ .. FORCE_SEQ_END in ascending order got a consistent block iff both match.
+FORCE_SEQ_END = 0x00F
+FORCE_READ_LEN = 16  # FORCE_SEQ .. FORCE_SEQ_END
 
 # Safety status, written by the SP.
 SP_STATUS = 0x010  # bit0 pause, bit1 stop (relay tripped), bit2 relay permit, bit3 power sensed,

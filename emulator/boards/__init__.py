@@ -1,0 +1,1 @@
+"""Board hardware models: each implements its firmware's HAL and calls its handlers."""

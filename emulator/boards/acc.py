@@ -1,0 +1,60 @@
+"""Axis Control Card: servo interrupt, two encoder counters, two DACs and amplifier enables."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from emulator.boards.base import Board, PlantClock
+
+DAC_FULL_SCALE = 32767
+DAC_VOLTS = 10.0
+
+
+def wrap32(v: int) -> int:
+    """A 32-bit signed hardware counter."""
+    return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+
+
+@dataclass(frozen=True)
+class AccBoardConfig:
+    """Hardware of one ACC (the clock is configured per card in SystemConfig)."""
+
+    dac_bits: int = 16
+    dac_volts: float = DAC_VOLTS
+
+
+class AccBoard(Board):
+    """Implements `firmware.hal.AccHal` on top of the plant's motors and primary encoders."""
+
+    def __init__(self, *args, plant: PlantClock, axes: tuple[int, int],
+                 hw: AccBoardConfig, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._plant = plant
+        self.axes = axes
+        self.hw = hw
+        self._volts_per_count = hw.dac_volts / ((1 << (hw.dac_bits - 1)) - 1)
+        self._dac_max = (1 << (hw.dac_bits - 1)) - 1
+        # Register-level fault points: counter value -> counter value, per channel.
+        self.encoder_faults: list[list[Callable[[int], int]]] = [[], []]
+        self.dac_faults: list[list[Callable[[int], int]]] = [[], []]
+        self.dac_counts = [0, 0]
+
+    def read_encoder(self, ch: int) -> int:
+        v = self._plant.sync().motor_encoder_counts(self.axes[ch])
+        for f in self.encoder_faults[ch]:
+            v = f(v)
+        return wrap32(v)
+
+    def write_dac(self, ch: int, counts: int) -> None:
+        counts = max(-self._dac_max, min(self._dac_max, int(counts)))
+        for f in self.dac_faults[ch]:
+            counts = max(-self._dac_max, min(self._dac_max, int(f(counts))))
+        self.dac_counts[ch] = counts
+        self._plant.sync().set_amp_input(self.axes[ch], counts * self._volts_per_count)
+
+    def set_amp_enable(self, ch: int, on: bool) -> None:
+        self._plant.sync().set_amp_enable(self.axes[ch], bool(on))
+
+    def power_ok(self) -> bool:
+        return bool(self._plant.sync().power_rail())

@@ -1,0 +1,122 @@
+"""What every board has: an oscillator-driven timer, a CAN controller, a log and probes."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import simpy
+
+from emulator.can.frame import Frame
+from emulator.clock import Oscillator
+from emulator.probes import EventLog, ProbeRecorder
+
+
+class Firmware(Protocol):
+    def on_reset(self) -> None: ...
+    def on_tick(self) -> None: ...
+    def on_frame(self, can_id: int, data: bytes) -> None: ...
+
+
+@dataclass(frozen=True)
+class ClockConfig:
+    """A board's oscillator: nominal period, frequency error and start phase."""
+
+    period_ns: int
+    ppm: float = 0.0
+    phase_ns: int = 0
+    boot_ns: int = 5_000_000  # reset released to first instruction (boot-up frame follows)
+
+    def oscillator(self) -> Oscillator:
+        return Oscillator(self.period_ns, self.ppm, self.phase_ns)
+
+
+class PlantClock:
+    """Brings the plant to the current simulated instant before anyone samples or drives it."""
+
+    __slots__ = ("env", "plant", "_t")
+
+    def __init__(self, env: simpy.Environment, plant: Any) -> None:
+        self.env = env
+        self.plant = plant
+        self._t = -1
+
+    def sync(self) -> Any:
+        now = self.env.now
+        if now != self._t:
+            self.plant.advance_to(now)
+            self._t = now
+        return self.plant
+
+
+class Board:
+    """Base hardware model.  Subclasses add their registers and implement their HAL."""
+
+    def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, bus: Any,
+                 events: EventLog, probes: ProbeRecorder) -> None:
+        self.env = env
+        self.name = name
+        self.clock = clock
+        self.osc = clock.oscillator()
+        self.ctrl = bus.attach(name, on_receive=self._on_frame)
+        self.events = events
+        self.probes = probes
+        self.firmware: Firmware | None = None
+        self.halted = False  # CPU stopped (crash fault): no handler runs
+        self.tick_hooks: list[Callable[[], None]] = []  # run after each tick (probes)
+        self._n = 0
+
+    # -- life cycle --------------------------------------------------------------------------
+    def start(self, firmware: Firmware) -> None:
+        """Install the firmware; reset is released after the boot delay, then the timer runs."""
+        self.firmware = firmware
+        ev = self.env.timeout(self.clock.boot_ns)
+        ev.callbacks.append(self._boot)
+
+    def _boot(self, _ev: simpy.Event) -> None:
+        self.report("boot")
+        self.firmware.on_reset()
+        # First tick: the first oscillator edge after boot.
+        now = self.env.now
+        period = self.osc.period_ns
+        self._n = max(0, (now - self.osc.phase_ns) // period + 1)
+        self._arm()
+
+    def tick_time(self, n: int) -> int:
+        """True time of timer tick n (subclasses add interrupt latency)."""
+        return self.osc.tick_time(n)
+
+    def _arm(self) -> None:
+        t = self.tick_time(self._n)
+        ev = self.env.timeout(max(0, t - self.env.now))
+        ev.callbacks.append(self._fire)
+
+    def _fire(self, _ev: simpy.Event) -> None:
+        self._n += 1
+        if not self.halted:
+            self.on_timer()
+            for hook in self.tick_hooks:
+                hook()
+        self._arm()
+
+    def on_timer(self) -> None:
+        """The timer interrupt: by default the firmware's tick handler."""
+        self.firmware.on_tick()
+
+    def _on_frame(self, frame: Frame, _t_ns: int) -> None:
+        if not self.halted and self.firmware is not None:
+            self.firmware.on_frame(frame.can_id, frame.data)
+
+    # -- BoardHal ----------------------------------------------------------------------------
+    def now_ns(self) -> int:
+        return self.osc.local_time(self.env.now)
+
+    def can_send(self, can_id: int, data: bytes) -> bool:
+        return self.ctrl.send(Frame(can_id, bytes(data)))
+
+    def report(self, kind: str, **details: Any) -> None:
+        self.events.add(self.env.now, self.name, kind, details)
+
+    def probe(self, name: str, value: float) -> None:
+        self.probes.record(f"{self.name}.{name}", self.env.now, value)

@@ -1,0 +1,97 @@
+"""Industrial PC: the 18.2 ms real-time timer with interrupt latency, compute time and overrun,
+a CAN controller, a DPM port and the operator's pendant."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from emulator.boards.base import Board
+from emulator.can.frame import Frame
+from emulator.dpm import DpmPort
+
+
+@dataclass(frozen=True)
+class RtTimerConfig:
+    """Real-time loop timing of the PC.
+
+    Each tick's interrupt latency is drawn from a half-normal of scale `latency_std_ns` plus
+    `latency_min_ns`.  The handler's frames leave the CPU at tick + latency + `compute_ns`
+    except SYNC, which the timer ISR writes first.  A tick that arrives while the previous
+    computation is still running waits for it (an overrun, reported)."""
+
+    latency_min_ns: int = 5_000
+    latency_std_ns: int = 20_000
+    compute_ns: int = 1_500_000
+
+
+class PcBoard(Board):
+    """Implements `firmware.hal.PcHal`."""
+
+    SYNC_ID = 0x080
+
+    def __init__(self, *args, dpm: DpmPort, rt: RtTimerConfig, rng: np.random.Generator,
+                 **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.dpm = dpm
+        self.rt = rt
+        self._rng = rng
+        self.pendant: deque[Any] = deque()
+        self._in_tick = False
+        self._held: list[Frame] = []
+        self._busy_until = 0
+        self.extra_compute_ns = 0  # fault point: overrun / hang
+        self.overruns = 0
+
+    def tick_time(self, n: int) -> int:
+        t = self.osc.tick_time(n) + self.rt.latency_min_ns
+        if self.rt.latency_std_ns:
+            t += int(abs(self._rng.normal(0.0, self.rt.latency_std_ns)))
+        if t < self._busy_until:
+            self.overruns += 1
+            self.report("rt_overrun", late_ns=self._busy_until - t)
+            t = self._busy_until
+        return t
+
+    def on_timer(self) -> None:
+        compute = self.rt.compute_ns + self.extra_compute_ns
+        self._busy_until = self.env.now + compute
+        self._in_tick = True
+        try:
+            self.firmware.on_tick()
+        finally:
+            self._in_tick = False
+        if self._held:
+            frames, self._held = self._held, []
+            ev = self.env.timeout(compute)
+            ev.callbacks.append(lambda _e: self._release(frames))
+
+    def _release(self, frames: list[Frame]) -> None:
+        for f in frames:
+            self.ctrl.send(f)
+
+    def can_send(self, can_id: int, data: bytes) -> bool:
+        frame = Frame(can_id, bytes(data))
+        if self._in_tick and can_id != self.SYNC_ID:
+            self._held.append(frame)
+            return True
+        return self.ctrl.send(frame)
+
+    # -- PcHal -------------------------------------------------------------------------------
+    def dpm_read(self, addr: int, n: int) -> list[int]:
+        return self.dpm.read(addr, n)
+
+    def dpm_write(self, addr: int, words: list[int]) -> None:
+        self.dpm.write(addr, words)
+
+    def dpm_sem_request(self, sem: int) -> bool:
+        return self.dpm.sem_request(sem)
+
+    def dpm_sem_release(self, sem: int) -> None:
+        self.dpm.sem_release(sem)
+
+    def pendant_poll(self) -> Any | None:
+        return self.pendant.popleft() if self.pendant else None

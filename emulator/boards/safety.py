@@ -1,0 +1,89 @@
+"""Safety Processor: A/D subsystem on the force sensor, redundant encoders, relay permit, DPM."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from emulator.boards.acc import wrap32
+from emulator.boards.base import Board, PlantClock
+from emulator.dpm import DpmPort
+from emulator.relay import MotorPowerRelay
+
+
+@dataclass(frozen=True)
+class AdcConfig:
+    """The force-sensor A/D subsystem: 6 channels converted in sequence after sample-and-hold."""
+
+    bits: int = 12
+    range_v: float = 10.0  # bipolar input range +-range_v
+    conversion_ns: int = 60_000  # hold to last channel converted (6 x 10 us)
+
+
+class SafetyBoard(Board):
+    """Implements `firmware.hal.SafetyHal`.  The A/D clock is the board's timer: at each edge the
+    six analog channels are held, and `on_sample(counts)` runs when conversion completes."""
+
+    def __init__(self, *args, plant: PlantClock, adc: AdcConfig, dpm: DpmPort,
+                 relay: MotorPowerRelay, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._plant = plant
+        self.adc = adc
+        self.dpm = dpm
+        self.relay = relay
+        self._full = (1 << (adc.bits - 1)) - 1
+        self._counts_per_volt = (1 << (adc.bits - 1)) / adc.range_v
+        # Wire/register fault points.
+        self.volt_faults: list[Callable[[list[float]], list[float]]] = []
+        self.count_faults: list[Callable[[list[int]], list[int]]] = []
+        self.encoder_faults: list[list[Callable[[int], int]]] = [[] for _ in range(5)]
+
+    def quantise(self, volts: list[float]) -> list[int]:
+        """Bipolar two's-complement converter with clipping at the rails."""
+        full, k = self._full, self._counts_per_volt
+        out = []
+        for v in volts:
+            c = int(round(v * k))
+            out.append(full if c > full else (-full - 1 if c < -full - 1 else c))
+        return out
+
+    def on_timer(self) -> None:
+        volts = [float(v) for v in self._plant.sync().force_sensor_volts()]
+        for f in self.volt_faults:
+            volts = f(volts)
+        counts = self.quantise(volts)
+        for f in self.count_faults:
+            counts = f(counts)
+        ev = self.env.timeout(self.adc.conversion_ns)
+        ev.callbacks.append(lambda _e, c=tuple(counts): self._converted(c))
+
+    def _converted(self, counts: tuple[int, ...]) -> None:
+        if not self.halted:
+            self.firmware.on_sample(counts)
+
+    # -- SafetyHal ---------------------------------------------------------------------------
+    def read_redundant_encoder(self, axis: int) -> int:
+        v = self._plant.sync().output_encoder_counts(axis)
+        for f in self.encoder_faults[axis]:
+            v = f(v)
+        return wrap32(v)
+
+    def set_relay_permit(self, on: bool) -> None:
+        self.relay.set_permit(bool(on))
+
+    def power_sensed(self) -> bool:
+        return bool(self._plant.sync().power_rail())
+
+    def dpm_read(self, addr: int, n: int) -> list[int]:
+        return self.dpm.read(addr, n)
+
+    def dpm_write(self, addr: int, words: list[int]) -> None:
+        self.dpm.write(addr, words)
+
+    def dpm_sem_request(self, sem: int) -> bool:
+        return self.dpm.sem_request(sem)
+
+    def dpm_sem_release(self, sem: int) -> None:
+        self.dpm.sem_release(sem)
+
+

@@ -1,0 +1,122 @@
+"""Dual-port memory with per-port access time and hardware semaphores.
+
+Each port (the Safety Processor's and the PC's) performs word accesses one after another,
+each taking `access_ns`.  A firmware handler runs in zero simulated time, but the words it
+writes become visible only at the instants their accesses complete, and the words it reads
+are taken at the instants their accesses complete.  So a reader whose block read overlaps a
+writer's block write sees some old and some new words (a torn block) unless both sides hold
+the semaphore, exactly as on the real part.  No SimPy events are needed: every word keeps the
+short history of its recent writes with their commit times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class DpmConfig:
+    """Dual-port memory timing."""
+
+    words: int = 0x400
+    access_ns: int = 250  # one 16-bit access on either port (ISA-era dual-port RAM)
+    semaphores: int = 8
+
+
+class DualPortMemory:
+    """The memory itself; `port(name, now)` gives each board its side."""
+
+    def __init__(self, cfg: DpmConfig, now: Callable[[], int]) -> None:
+        self.cfg = cfg
+        self._now = now
+        # Per word: list of (commit_time_ns, value), oldest first, pruned as time passes.
+        self._hist: list[list[tuple[int, int]]] = [[(0, 0)] for _ in range(cfg.words)]
+        # Per semaphore: (owner port name or None, acquired at, released at or None)
+        self._sem: list[tuple[str | None, int, int | None]] = [(None, 0, 0)] * cfg.semaphores
+        # Register fault points: (port, addr, value, t_ns) -> value seen by the reader.
+        self.faults: list[Callable[[str, int, int, int], int]] = []
+
+    def port(self, name: str) -> DpmPort:
+        return DpmPort(self, name)
+
+    # -- word access at explicit instants (used by ports) -----------------------------------
+    def _write_word(self, addr: int, value: int, t_ns: int) -> None:
+        h = self._hist[addr]
+        # Drop history no reader can still see: everything before the last commit <= now.
+        now = self._now()
+        while len(h) > 1 and h[1][0] <= now:
+            h.pop(0)
+        h.append((t_ns, value & 0xFFFF))
+
+    def _read_word(self, port: str, addr: int, t_ns: int) -> int:
+        value = 0
+        for t_commit, v in self._hist[addr]:
+            if t_commit <= t_ns:
+                value = v
+            else:
+                break
+        for f in self.faults:
+            value = f(port, addr, value, t_ns) & 0xFFFF
+        return value
+
+    def peek(self, addr: int, n: int = 1) -> list[int]:
+        """Words as committed now (for probes and tests; no port time is used)."""
+        t = self._now()
+        return [self._read_word("peek", a, t) for a in range(addr, addr + n)]
+
+    # -- semaphores ----------------------------------------------------------------------------
+    def _sem_request(self, port: str, sem: int, t_ns: int) -> bool:
+        owner, t_acq, t_rel = self._sem[sem]
+        if owner is not None and owner != port and (t_rel is None or t_ns < t_rel):
+            return False
+        if owner != port or t_rel is not None:
+            self._sem[sem] = (port, t_ns, None)
+        return True
+
+    def _sem_release(self, port: str, sem: int, t_ns: int) -> None:
+        owner, t_acq, t_rel = self._sem[sem]
+        if owner == port and t_rel is None:
+            self._sem[sem] = (port, t_acq, t_ns)
+
+
+class DpmPort:
+    """One side of the memory.  Accesses are serialised on the port, each `access_ns` long."""
+
+    __slots__ = ("_mem", "name", "_busy_until", "accesses")
+
+    def __init__(self, mem: DualPortMemory, name: str) -> None:
+        self._mem = mem
+        self.name = name
+        self._busy_until = 0
+        self.accesses = 0
+
+    def _next_slot(self) -> int:
+        start = max(self._mem._now(), self._busy_until)
+        self._busy_until = start + self._mem.cfg.access_ns
+        self.accesses += 1
+        return self._busy_until
+
+    def _check(self, addr: int, n: int) -> None:
+        if addr < 0 or addr + n > self._mem.cfg.words:
+            raise IndexError(f"DPM access {addr:#x}+{n} outside 0..{self._mem.cfg.words:#x}")
+
+    def read(self, addr: int, n: int) -> list[int]:
+        self._check(addr, n)
+        return [self._mem._read_word(self.name, a, self._next_slot())
+                for a in range(addr, addr + n)]
+
+    def write(self, addr: int, words: list[int]) -> None:
+        self._check(addr, len(words))
+        for i, w in enumerate(words):
+            self._mem._write_word(addr + i, int(w), self._next_slot())
+
+    def sem_request(self, sem: int) -> bool:
+        return self._mem._sem_request(self.name, sem, self._next_slot())
+
+    def sem_release(self, sem: int) -> None:
+        self._mem._sem_release(self.name, sem, self._next_slot())
+
+    @property
+    def busy_until_ns(self) -> int:
+        return self._busy_until

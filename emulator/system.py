@@ -1,0 +1,178 @@
+"""System assembly: boards, bus, dual-port memory, relay and plant wired from one configuration.
+
+Every random stream is spawned from the run's seed in a fixed order, so the same configuration
+and seed give the same event schedule and the same trace bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import simpy
+
+from emulator.boards.acc import AccBoard
+from emulator.boards.base import PlantClock
+from emulator.boards.pc import PcBoard
+from emulator.boards.safety import SafetyBoard
+from emulator.can.bus import CanBus
+from emulator.config import SystemConfig
+from emulator.dpm import DualPortMemory
+from emulator.probes import EventLog, ProbeRecorder
+from emulator.relay import MotorPowerRelay
+from firmware import canmatrix as cm
+from firmware.acc import AccChannelConfig, AccConfig, AccFirmware
+from firmware.kinematics import KinematicParams
+from firmware.pc import PcConfig, PcFirmware
+from firmware.safety import SafetyConfig, SafetyFirmware
+from plant import Plant
+from plant.config import PlantConfig
+
+ACC_NODES = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
+AXIS_INDEX = {"theta1": 0, "theta2": 1, "z": 2, "roll": 3, "pitch": 4, "spindle": 5}
+
+# Order in which the run's seed is split; append only, so old seeds keep their streams.
+STREAMS = ("plant", "pc_rt", "faults", "scenario")
+
+
+@dataclass
+class System:
+    """A built system.  Attributes are the hardware; `run` advances simulated time."""
+
+    cfg: SystemConfig
+    env: simpy.Environment
+    bus: CanBus
+    plant: Plant
+    plant_clock: PlantClock
+    dpm: DualPortMemory
+    relay: MotorPowerRelay
+    pc: PcBoard
+    accs: tuple[AccBoard, AccBoard, AccBoard]
+    sp: SafetyBoard
+    events: EventLog
+    probes: ProbeRecorder
+    rngs: dict[str, np.random.Generator]
+
+    @property
+    def boards(self) -> tuple:
+        return (self.pc, *self.accs, self.sp)
+
+    def run(self, until_ns: int) -> None:
+        """Advance simulated time to `until_ns`."""
+        self.env.run(until=until_ns)
+
+    def truth(self):
+        """The plant's ground truth now (oracles and probes only)."""
+        return self.plant_clock.sync().truth()
+
+
+# -- firmware configuration derived from the plant's nominal (drawing) numbers ----------------
+def acc_firmware_config(cfg: SystemConfig, index: int) -> AccConfig:
+    """ACC firmware configuration: nominal joint numbers from the plant, tuning from `servo`."""
+    node = ACC_NODES[index]
+    p: PlantConfig = cfg.plant
+    chans = []
+    for name, kind in cm.ACC_CHANNELS[node]:
+        if kind == "rpm":
+            chans.append(AccChannelConfig(name, kind, counts_per_unit=0.0,
+                                          torque_per_volt=p.spindle.rpm_per_volt))
+            continue
+        j = p.joints[AXIS_INDEX[name]]
+        t = cfg.servo.axis(name)
+        chans.append(AccChannelConfig(
+            name, kind, counts_per_unit=j.motor_counts_per_unit,
+            torque_per_volt=j.output_torque_per_volt, inertia=j.nominal_inertia,
+            gravity_load=j.gravity_load, limit_min=j.lower_limit, limit_max=j.upper_limit,
+            ferr_limit=t.ferr_limit, v_max=t.v_max, bandwidth_hz=t.bandwidth_hz,
+            damping=t.damping))
+    sec = cfg.acc[index]
+    return AccConfig(node_id=node, channels=(chans[0], chans[1]),
+                     servo_period_ns=sec.clock.period_ns, pc_period_ns=cfg.pc.clock.period_ns,
+                     dac_volts=sec.hw.dac_volts, dac_bits=sec.hw.dac_bits)
+
+
+def safety_firmware_config(cfg: SystemConfig) -> SafetyConfig:
+    p = cfg.plant
+    return replace(cfg.sp.firmware, ad_bits=cfg.sp.adc.bits, ad_range_v=cfg.sp.adc.range_v,
+                   force_gain=tuple(1.0 / v for v in p.sensor.volts_per_unit),
+                   redundant_counts_per_unit=tuple(j.output_counts_per_unit for j in p.joints))
+
+
+def pc_firmware_config(cfg: SystemConfig) -> PcConfig:
+    p = cfg.plant
+    tool = p.tool(p.initial_tool)
+    kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
+                          tool_offset_m=tuple(tool.offset_m), elbow=1)
+    return replace(cfg.pc.firmware, period_ns=cfg.pc.clock.period_ns, kin=kin,
+                   joint_limits=tuple((j.lower_limit, j.upper_limit) for j in p.joints))
+
+
+# -- assembly -------------------------------------------------------------------------------
+def build_system(cfg: SystemConfig, seed: int) -> System:
+    """Wire a system from `cfg`; randomness from `seed` only."""
+    cfg.validate()
+    seq = np.random.SeedSequence(seed)
+    children = seq.spawn(len(STREAMS))
+    rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, children, strict=True)}
+    env = simpy.Environment()
+    events = EventLog()
+    probes = ProbeRecorder()
+    bus = CanBus(env, bitrate=cfg.bus.bitrate, epoch_ns=cfg.bus.epoch_ns, name=cfg.bus.name)
+    plant = Plant(cfg.plant, rngs["plant"])
+    pclock = PlantClock(env, plant)
+    dpm = DualPortMemory(cfg.dpm, lambda: env.now)
+
+    def rail(on: bool) -> None:
+        pclock.sync().set_power(on)
+
+    relay = MotorPowerRelay(env, cfg.relay, rail,
+                            lambda kind, d: events.add(env.now, "relay", kind, d))
+    common = dict(bus=bus, events=events, probes=probes)
+    pc = PcBoard(env, "PC", cfg.pc.clock, dpm=dpm.port("PC"), rt=cfg.pc.rt,
+                 rng=rngs["pc_rt"], **common)
+    accs = tuple(
+        AccBoard(env, cm.NODE_NAMES[node], cfg.acc[i].clock, plant=pclock,
+                 axes=tuple(AXIS_INDEX[a] for a, _ in cm.ACC_CHANNELS[node]),
+                 hw=cfg.acc[i].hw, **common)
+        for i, node in enumerate(ACC_NODES))
+    sp = SafetyBoard(env, "SP", cfg.sp.clock, plant=pclock, adc=cfg.sp.adc, dpm=dpm.port("SP"),
+                     relay=relay, **common)
+    system = System(cfg, env, bus, plant, pclock, dpm, relay, pc, accs, sp, events, probes,
+                    rngs)
+
+    pc.start(PcFirmware(pc_firmware_config(cfg), pc))
+    for i, acc in enumerate(accs):
+        acc.start(AccFirmware(acc_firmware_config(cfg, i), acc))
+    sp.start(SafetyFirmware(safety_firmware_config(cfg), sp))
+    _install_truth_probe(system)
+    return system
+
+
+def _install_truth_probe(system: System) -> None:
+    """Sample the plant's ground truth at ACC1's servo ticks (no extra events, no extra
+    plant steps: the plant is already at that instant for the servo)."""
+    every = system.cfg.probes.truth_every_ticks
+    rec = system.probes.record
+    env = system.env
+    count = [0]
+
+    def sample() -> None:
+        count[0] += 1
+        if count[0] % every:
+            return
+        tr = system.truth()
+        t = env.now
+        x, y, z = tr.tip_m
+        rec("truth.tip_x_m", t, x)
+        rec("truth.tip_y_m", t, y)
+        rec("truth.tip_z_m", t, z)
+        rec("truth.yaw_rad", t, tr.yaw_rad)
+        rec("truth.pitch_rad", t, tr.pitch_rad)
+        fx, fy, fz = tr.contact_force_n
+        rec("truth.force_n", t, math.sqrt(fx * fx + fy * fy + fz * fz))
+        for i, q in enumerate(tr.q):
+            rec(f"truth.q{i}", t, q)
+        rec("truth.power", t, 1.0 if tr.power else 0.0)
+
+    system.accs[0].tick_hooks.append(sample)

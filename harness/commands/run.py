@@ -1,0 +1,81 @@
+"""Run one scenario and write its results.
+
+SCENARIO is a built-in name (see `robodoc-emu scenarios`) or a TOML scenario file; with none,
+the built-in default procedure runs.  The output directory receives summary.json, the CAN
+trace (trace.log, candump -L, by default), timeseries.csv and, with --plot, PNG figures.
+
+examples:
+  robodoc-emu run                               the default procedure, results in runs/<name>-<seed>
+  robodoc-emu run move --seed 3 --out out/m3    a built-in scenario with another seed
+  robodoc-emu run move --set pc.rt.latency_std_ns=100000 --set bus.bitrate=500000
+  robodoc-emu run my-study.toml --trace-format pcap --plot
+
+exit status: 0 when the run completed or stopped safely as the oracles judge it, 1 for a hazard
+or an emulator failure (harness_error), 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from harness.config import parse_set
+from harness.errors import UsageError
+from harness.run import RunSpec, execute
+from harness.scenarios import DEFAULT_SCENARIO
+
+HELP = "run one scenario (default: the built-in full procedure) and write its results"
+TRACE_FORMATS = ("log", "asc", "blf", "csv", "pcap")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", default=None,
+                   help=f"built-in scenario name or scenario .toml file (default: "
+                        f"{DEFAULT_SCENARIO})")
+    p.add_argument("--seed", type=int, default=None, help="run seed (default 0, or the file's)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default runs/<scenario>-<seed>)")
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="fault to inject, target.kind:key=value,... (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a configuration value, e.g. bus.bitrate=500000 (repeatable)")
+    p.add_argument("--trace-format", choices=TRACE_FORMATS, default="log",
+                   help="CAN trace format (default log: candump -L)")
+    p.add_argument("--plot", action="store_true", help="also write PNG figures")
+    p.add_argument("--max-sim-s", type=float, default=None,
+                   help="give up after this much simulated time (default 600)")
+
+
+def main(args: argparse.Namespace) -> int:
+    name, seed, max_sim = args.scenario or DEFAULT_SCENARIO, 0, 600.0
+    overrides: list[tuple[str, object]] = []
+    if args.scenario and (args.scenario.endswith(".toml") or Path(args.scenario).is_file()):
+        from harness.scenario_file import load
+
+        sf = load(Path(args.scenario))
+        name, overrides = sf.scenario, list(sf.overrides)
+        seed = sf.seed if sf.seed is not None else seed
+        max_sim = sf.max_sim_s or max_sim
+    if args.seed is not None:
+        if args.seed < 0:
+            raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
+        seed = args.seed
+    if args.max_sim_s is not None:
+        if args.max_sim_s <= 0:
+            raise UsageError("--max-sim-s must be positive")
+        max_sim = args.max_sim_s
+    overrides += list(parse_set(args.set).items())
+    spec = RunSpec(name, seed, tuple(overrides), tuple(args.fault), max_sim)
+    out = args.out or Path("runs") / f"{name}-{seed}"
+    result = execute(spec, out, trace_name=f"trace.{args.trace_format}", plot=args.plot)
+    rtf = result.sim_time_s / result.wall_time_s if result.wall_time_s else float("nan")
+    print(f"{name} seed {seed}: {result.outcome}  sim {result.sim_time_s:.3f} s  "
+          f"wall {result.wall_time_s:.2f} s  ({rtf:.1f}x real time)")
+    for key, value in result.metrics.items():
+        if isinstance(value, (int, float)):
+            print(f"  {key}: {value:.4g}")
+    print(f"  results in {out}/ ({', '.join(result.files.values())}, summary.json)")
+    if result.error:
+        print(f"  error: {result.error}", file=sys.stderr)
+    return 1 if result.outcome in ("hazard", "harness_error") else 0

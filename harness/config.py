@@ -1,0 +1,158 @@
+"""Addressing and overriding the one frozen configuration tree.
+
+`--set a.b.c=VALUE` and a scenario file's `[set]` table both go through `apply_overrides`:
+the key is walked through the dataclass tree (integers index tuples of dataclasses), the value
+is converted to the field's declared type, and a new tree is built with `dataclasses.replace`.
+Any bad key or value raises `UsageError` naming the key and the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from typing import Any, Union, get_args, get_origin, get_type_hints
+
+from harness.errors import UsageError
+
+_TRUE = {"1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+
+
+def parse_set(items: list[str]) -> dict[str, str]:
+    """`["a.b=1", ...]` -> `{"a.b": "1"}`; a missing `=` is a UsageError."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return get_type_hints(cls)
+
+
+def convert(key: str, value: Any, tp: Any) -> Any:
+    """Convert a string (from --set) or a TOML value to the annotated type `tp`."""
+    origin = get_origin(tp)
+    if origin in (Union, types.UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+            if len(args) < len(get_args(tp)):
+                return None
+        errors = []
+        for a in args:
+            try:
+                return convert(key, value, a)
+            except UsageError as exc:
+                errors.append(str(exc))
+        raise UsageError(errors[0] if errors else f"{key}: cannot convert {value!r}")
+    if origin is typing.Literal:
+        allowed = get_args(tp)
+        if value not in allowed:
+            raise UsageError(f"{key}: {value!r} is not one of {', '.join(map(repr, allowed))}")
+        return value
+    if origin is tuple:
+        args = get_args(tp)
+        if isinstance(value, str):
+            items = [v for v in value.strip("()[] ").split(",") if v.strip()]
+        elif isinstance(value, (list, tuple)):
+            items = list(value)
+        else:
+            raise UsageError(f"{key}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(convert(f"{key}[{i}]", v, args[0]) for i, v in enumerate(items))
+        if len(items) != len(args):
+            raise UsageError(f"{key}: expected {len(args)} values, got {len(items)}")
+        pairs = enumerate(zip(items, args, strict=True))
+        return tuple(convert(f"{key}[{i}]", v, a) for i, (v, a) in pairs)
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in _TRUE | _FALSE:
+            return value.lower() in _TRUE
+        raise UsageError(f"{key}: expected true or false, got {value!r}")
+    if tp is int:
+        if isinstance(value, bool):
+            raise UsageError(f"{key}: expected an integer, got {value!r}")
+        if isinstance(value, int):
+            return value
+        try:
+            f = float(str(value).replace("_", ""))
+        except ValueError:
+            raise UsageError(f"{key}: expected an integer, got {value!r}") from None
+        if not f.is_integer():
+            raise UsageError(f"{key}: expected an integer, got {value!r}")
+        return int(f)
+    if tp is float:
+        if isinstance(value, bool):
+            raise UsageError(f"{key}: expected a number, got {value!r}")
+        try:
+            out = float(str(value).replace("_", "")) if isinstance(value, str) else float(value)
+        except (TypeError, ValueError):
+            raise UsageError(f"{key}: expected a number, got {value!r}") from None
+        if out != out:
+            raise UsageError(f"{key}: NaN is not a value")
+        return out
+    if tp is str:
+        if not isinstance(value, str):
+            raise UsageError(f"{key}: expected a string, got {value!r}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        raise UsageError(f"{key}: is a section, give one of its keys "
+                         f"({', '.join(f.name for f in dataclasses.fields(tp))})")
+    raise UsageError(f"{key}: values of type {tp} cannot be set")
+
+
+def _set_path(node: Any, path: list[str], value: Any, full: str) -> Any:
+    head, rest = path[0], path[1:]
+    if isinstance(node, tuple):
+        try:
+            idx = int(head)
+            item = node[idx]
+        except (ValueError, IndexError):
+            raise UsageError(f"{full}: {head!r} is not an index 0..{len(node) - 1}") from None
+        new = _set_path(item, rest, value, full) if rest else value
+        return node[:idx] + (new,) + node[idx + 1:]
+    if not dataclasses.is_dataclass(node):
+        raise UsageError(f"{full}: {head!r} is below a value, not a section")
+    names = [f.name for f in dataclasses.fields(node) if f.init]
+    if head not in names:
+        where = full[: full.rfind(head)].rstrip(".") or "the configuration"
+        raise UsageError(f"{full}: no key {head!r} in {where} (known: {', '.join(names)})")
+    current = getattr(node, head)
+    if rest:
+        new = _set_path(current, rest, value, full)
+    else:
+        tp = _hints(type(node))[head]
+        new = convert(full, value, tp)
+    try:
+        return dataclasses.replace(node, **{head: new})
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"{full}: {exc}") from None
+
+
+def apply_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
+    """A new configuration tree with each `dotted.key = value` applied, in order."""
+    for key, value in overrides.items():
+        path = [p for p in key.split(".") if p]
+        if not path:
+            raise UsageError(f"--set {key!r}: empty key")
+        cfg = _set_path(cfg, path, value, key)
+    return cfg
+
+
+def flatten(cfg: Any, prefix: str = "") -> dict[str, Any]:
+    """Every leaf of the tree as `dotted.key -> value` (for summaries and `--help` listings)."""
+    out: dict[str, Any] = {}
+    if dataclasses.is_dataclass(cfg):
+        for f in dataclasses.fields(cfg):
+            out.update(flatten(getattr(cfg, f.name), f"{prefix}{f.name}."))
+    elif isinstance(cfg, tuple) and cfg and dataclasses.is_dataclass(cfg[0]):
+        for i, item in enumerate(cfg):
+            out.update(flatten(item, f"{prefix}{i}."))
+    else:
+        out[prefix.rstrip(".")] = list(cfg) if isinstance(cfg, tuple) else cfg
+    return out

@@ -1,0 +1,158 @@
+"""One run: build the system from configuration, drive it with a scenario, write the results.
+
+A run's directory holds `summary.json`, the CAN trace (`trace.log`, candump -L, unless another
+format is asked for), `timeseries.csv` and, with `plot=True`, PNG figures.  The summary is
+written even when the emulator itself fails (`outcome = harness_error`), so nothing is lost.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from emulator.clock import NS_PER_S, ns
+from emulator.config import SystemConfig
+from emulator.system import System, build_system
+from harness.config import apply_overrides
+from harness.errors import UsageError
+from harness.scenarios import get as get_scenario
+from harness.scenarios.base import Operator, Scenario
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that determines a run (and so its trace bytes)."""
+
+    scenario: str
+    seed: int = 0
+    overrides: tuple[tuple[str, Any], ...] = ()
+    faults: tuple[str, ...] = ()
+    max_sim_s: float = 600.0
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run produced; `summary()` is the content of summary.json."""
+
+    spec: RunSpec
+    outcome: str
+    sim_time_s: float
+    wall_time_s: float
+    events: tuple[dict[str, Any], ...]
+    metrics: dict[str, Any]
+    error: str | None = None
+    files: dict[str, str] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        out = {
+            "scenario": self.spec.scenario,
+            "seed": self.spec.seed,
+            "faults": list(self.spec.faults),
+            "overrides": {k: v for k, v in self.spec.overrides},
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "real_time_factor": (self.sim_time_s / self.wall_time_s
+                                 if self.wall_time_s > 0 else None),
+            "outcome": self.outcome,
+            "events": list(self.events),
+            "metrics": self.metrics,
+            "files": self.files,
+        }
+        if self.error:
+            out["error"] = self.error
+        return out
+
+
+def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
+    """The scenario object and the validated configuration tree of a run."""
+    scenario = get_scenario(spec.scenario)()
+    cfg = scenario.configure(SystemConfig())
+    cfg = apply_overrides(cfg, dict(spec.overrides))
+    try:
+        cfg.validate()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if spec.faults:
+        raise UsageError("fault injection is not available yet: remove --fault")
+    return scenario, cfg
+
+
+def execute(spec: RunSpec, out_dir: Path | None = None, trace_name: str = "trace.log",
+            plot: bool = False) -> RunResult:
+    """Run `spec`; with `out_dir`, write the run's files there."""
+    scenario, cfg = configure(spec)
+    files: dict[str, str] = {}
+    writer = None
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        from harness.tracewriter import TraceWriter  # python-can writers are chosen by suffix
+
+        writer = TraceWriter(out_dir / trace_name)
+        files["trace"] = trace_name
+    wall0 = time.perf_counter()
+    system: System | None = None
+    error = None
+    try:
+        system = build_system(cfg, spec.seed)
+        if writer is not None:
+            system.bus.add_listener(writer)
+        op = Operator(system)
+        proc = system.env.process(scenario.script(op))
+        system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
+        if not proc.triggered:
+            error = f"scenario did not finish within {spec.max_sim_s} s of simulated time"
+        elif not proc.ok:
+            raise proc.value
+    except UsageError:
+        raise
+    except Exception as exc:  # the emulator failed: keep what we have, say so
+        error = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+        error_tb = traceback.format_exc()
+    else:
+        error_tb = None
+    finally:
+        if writer is not None:
+            writer.close()
+    wall = time.perf_counter() - wall0
+    sim_s = system.env.now / NS_PER_S if system is not None else 0.0
+    metrics: dict[str, Any] = {}
+    events: tuple[dict[str, Any], ...] = ()
+    outcome = "harness_error"
+    if system is not None:
+        events = tuple(e.as_json() for e in system.events.events)
+        if error is None:
+            try:
+                metrics = scenario.metrics(system)
+                from harness.oracles import classify
+
+                outcome = classify(system, metrics)
+            except Exception as exc:
+                error = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+                error_tb = traceback.format_exc()
+        if out_dir is not None:
+            from harness.timeseries import write_timeseries
+
+            files["timeseries"] = write_timeseries(system, out_dir)
+            if plot:
+                from harness.plots import plot_run
+
+                files.update(plot_run(system, out_dir))
+    result = RunResult(spec, outcome, sim_s, wall, events, metrics, error, files)
+    if out_dir is not None:
+        summary = result.summary()
+        if error_tb:
+            summary["traceback"] = error_tb
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
+    return result
+
+
+def _json(o: Any) -> Any:
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    if isinstance(o, (set, tuple)):
+        return list(o)
+    return str(o)

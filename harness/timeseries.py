@@ -1,0 +1,31 @@
+"""Writing the run's probes: one CSV in long form (`t_s,probe,value`), time-ordered.
+
+Long form because probes live on different clocks (each board samples at its own instants);
+`pandas.read_csv(...).pivot(columns="probe")` or a filter on `probe` gives one series.
+"""
+
+from __future__ import annotations
+
+import csv
+import heapq
+from pathlib import Path
+from typing import Any
+
+
+def _t(t_ns: int) -> str:
+    return f"{t_ns // 1_000_000_000}.{t_ns % 1_000_000_000:09d}"
+
+
+def write_timeseries(system: Any, out_dir: Path, name: str = "timeseries.csv") -> str:
+    """Write every probe of `system.probes`; returns the file name."""
+    probes = system.probes
+    streams = []
+    for pname in probes.names:
+        t, v = probes.series(pname)
+        streams.append(((int(ti), pname, float(vi)) for ti, vi in zip(t, v, strict=False)))
+    with open(out_dir / name, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s", "probe", "value"])
+        for t_ns, pname, value in heapq.merge(*streams):
+            w.writerow([_t(t_ns), pname, repr(value)])
+    return name
