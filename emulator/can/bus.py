@@ -459,7 +459,7 @@ class CanBus:
         seq = RECOVERY_SEQ_BITS * self.bit_ns
         due = stretch_start + (RECOVERY_SEQUENCES - c._boff_count) * seq
         # NORMAL priority: a node that recovers at the instant of bus idle joins arbitration.
-        self._call(due - self.env.now, NORMAL, self._recovery_due, (c, c._boff_token))
+        self._call(max(0, due - self.env.now), NORMAL, self._recovery_due, (c, c._boff_token))
 
     def _recessive_break(self, t_sof: int, next_start: int) -> None:
         """SOF at ``t_sof`` ends a recessive stretch: bank whole 11-bit sequences."""
