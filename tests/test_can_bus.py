@@ -287,3 +287,26 @@ def test_babbler_starves_higher_ids() -> None:
     assert during and all(m.arbitration_id == 0 for m in during)
     after = [m.arbitration_id for m in msgs if m.timestamp_ns - DEFAULT_EPOCH_NS > 2_200_000]
     assert 0x181 in after and 0 not in after
+
+
+@pytest.mark.parametrize("ext", [".log", ".asc", ".blf", ".csv"])
+def test_messages_go_through_python_can_writers(tmp_path: Any, ext: str) -> None:
+    env, bus, msgs = make_bus()
+    a = bus.attach("A")
+    bus.attach("B")
+    path = tmp_path / f"t{ext}"
+    writer = can.Logger(str(path))
+    bus.add_listener(writer)
+    a.send(Frame(0x181, b"\x01\x02"))
+    a.send(Frame(0x1234567, b"\xff", extended=True))
+    env.run()
+    writer.stop()
+    back = [m for m in can.LogReader(str(path)) if not m.is_error_frame]
+    assert [(m.arbitration_id, bytes(m.data)) for m in back] == [
+        (m.arbitration_id, bytes(m.data)) for m in msgs]
+    # .asc stores times relative to its start; compare the spacing there, absolute elsewhere.
+    assert abs((back[1].timestamp - back[0].timestamp)
+               - (msgs[1].timestamp_ns - msgs[0].timestamp_ns) / 1e9) < 1e-6
+    if ext != ".asc":
+        for m, orig in zip(back, msgs, strict=True):
+            assert abs(m.timestamp - orig.timestamp) < 1e-6
