@@ -1,8 +1,8 @@
 """Dual-port memory with per-port access time and hardware semaphores.
 
 Each port (the Safety Processor's and the PC's) performs word accesses one after another,
-each taking `access_ns`.  A firmware handler runs in zero simulated time, but the words it
-writes become visible only at the instants their accesses complete, and the words it reads
+each taking that port's access time.  A firmware handler runs in zero simulated time, but the
+words it writes become visible only at the instants their accesses complete, and the words it reads
 are taken at the instants their accesses complete.  So a reader whose block read overlaps a
 writer's block write sees some old and some new words (a torn block) unless both sides hold
 the semaphore, exactly as on the real part.  No SimPy events are needed: every word keeps the
@@ -20,7 +20,12 @@ class DpmConfig:
     """Dual-port memory timing."""
 
     words: int = 0x400
-    access_ns: int = 250  # one 16-bit access on either port (ISA-era dual-port RAM)
+    # One 16-bit access, including the CPU's work around it.  The SP scales and stores each
+    # value in turn (slow per word); the PC copies the block in a tight loop (fast).  A PC read
+    # that starts after an SP block write has begun therefore overtakes it: the first words
+    # are new, the last ones still old, a torn block, unless both sides hold the semaphore.
+    sp_access_ns: int = 1_000
+    pc_access_ns: int = 300
     semaphores: int = 8
 
 
@@ -37,8 +42,8 @@ class DualPortMemory:
         # Register fault points: (port, addr, value, t_ns) -> value seen by the reader.
         self.faults: list[Callable[[str, int, int, int], int]] = []
 
-    def port(self, name: str) -> DpmPort:
-        return DpmPort(self, name)
+    def port(self, name: str, access_ns: int) -> DpmPort:
+        return DpmPort(self, name, access_ns)
 
     # -- word access at explicit instants (used by ports) -----------------------------------
     def _write_word(self, addr: int, value: int, t_ns: int) -> None:
@@ -83,17 +88,18 @@ class DualPortMemory:
 class DpmPort:
     """One side of the memory.  Accesses are serialised on the port, each `access_ns` long."""
 
-    __slots__ = ("_mem", "name", "_busy_until", "accesses")
+    __slots__ = ("_mem", "name", "access_ns", "_busy_until", "accesses")
 
-    def __init__(self, mem: DualPortMemory, name: str) -> None:
+    def __init__(self, mem: DualPortMemory, name: str, access_ns: int) -> None:
         self._mem = mem
         self.name = name
+        self.access_ns = access_ns
         self._busy_until = 0
         self.accesses = 0
 
     def _next_slot(self) -> int:
         start = max(self._mem._now(), self._busy_until)
-        self._busy_until = start + self._mem.cfg.access_ns
+        self._busy_until = start + self.access_ns
         self.accesses += 1
         return self._busy_until
 

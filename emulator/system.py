@@ -129,15 +129,15 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
     relay = MotorPowerRelay(env, cfg.relay, rail,
                             lambda kind, d: events.add(env.now, "relay", kind, d))
     common = dict(bus=bus, events=events, probes=probes)
-    pc = PcBoard(env, "PC", cfg.pc.clock, dpm=dpm.port("PC"), rt=cfg.pc.rt,
-                 rng=rngs["pc_rt"], **common)
+    pc = PcBoard(env, "PC", cfg.pc.clock, dpm=dpm.port("PC", cfg.dpm.pc_access_ns),
+                 rt=cfg.pc.rt, rng=rngs["pc_rt"], **common)
     accs = tuple(
         AccBoard(env, cm.NODE_NAMES[node], cfg.acc[i].clock, plant=pclock,
                  axes=tuple(AXIS_INDEX[a] for a, _ in cm.ACC_CHANNELS[node]),
                  hw=cfg.acc[i].hw, **common)
         for i, node in enumerate(ACC_NODES))
-    sp = SafetyBoard(env, "SP", cfg.sp.clock, plant=pclock, adc=cfg.sp.adc, dpm=dpm.port("SP"),
-                     relay=relay, **common)
+    sp = SafetyBoard(env, "SP", cfg.sp.clock, plant=pclock, adc=cfg.sp.adc,
+                     dpm=dpm.port("SP", cfg.dpm.sp_access_ns), relay=relay, **common)
     system = System(cfg, env, bus, plant, pclock, dpm, relay, pc, accs, sp, events, probes,
                     rngs)
 

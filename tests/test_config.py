@@ -1,0 +1,60 @@
+"""The configuration tree: --set addressing, type conversion and errors that name the key."""
+
+import pytest
+
+from emulator.clock import Oscillator
+from emulator.config import SystemConfig
+from harness.config import apply_overrides, flatten, parse_set
+from harness.errors import UsageError
+
+
+def test_override_nested_and_indexed():
+    cfg = apply_overrides(SystemConfig(), {"bus.bitrate": "500000", "acc.1.clock.ppm": "-3.5",
+                                           "pc.rt.latency_std_ns": "1e5",
+                                           "pc.firmware.use_semaphore": "false"})
+    assert cfg.bus.bitrate == 500_000
+    assert cfg.acc[1].clock.ppm == -3.5
+    assert cfg.acc[0].clock.ppm == SystemConfig().acc[0].clock.ppm
+    assert cfg.pc.rt.latency_std_ns == 100_000
+    assert cfg.pc.firmware.use_semaphore is False
+
+
+@pytest.mark.parametrize("key,value,needle", [
+    ("bus.bitrat", "1", "no key 'bitrat'"),
+    ("bus.bitrate", "fast", "expected an integer"),
+    ("bus.bitrate", "1.5", "expected an integer"),
+    ("acc.7.clock.ppm", "1", "not an index"),
+    ("pc.firmware.use_semaphore", "maybe", "true or false"),
+    ("bus", "1", "is a section"),
+    ("bus.bitrate.x", "1", "below a value"),
+])
+def test_bad_overrides_name_the_key(key, value, needle):
+    with pytest.raises(UsageError) as exc:
+        apply_overrides(SystemConfig(), {key: value})
+    assert key in str(exc.value) and needle in str(exc.value)
+
+
+def test_parse_set_requires_equals():
+    assert parse_set(["a.b=1"]) == {"a.b": "1"}
+    with pytest.raises(UsageError, match="KEY=VALUE"):
+        parse_set(["a.b"])
+
+
+def test_validate_rejects_non_integer_bit_time():
+    cfg = apply_overrides(SystemConfig(), {"bus.bitrate": "300000"})
+    with pytest.raises(ValueError, match="bus.bitrate"):
+        cfg.validate()
+
+
+def test_flatten_lists_every_leaf():
+    flat = flatten(SystemConfig())
+    assert flat["bus.bitrate"] == 1_000_000
+    assert "acc.2.clock.phase_ns" in flat
+
+
+def test_oscillator_ticks_from_count_not_accumulation():
+    osc = Oscillator(period_ns=1_000_000, ppm=20.0, phase_ns=130_000)
+    # Independent: 20 ppm slow crystal, tick n at phase + n * 1.00002 ms.
+    n = 3_600_000  # one hour of 1 kHz ticks
+    assert osc.tick_time(n) == 130_000 + n * 1_000_020
+    assert abs(osc.local_time(osc.tick_time(n)) - n * 1_000_000) <= 1
