@@ -1,0 +1,397 @@
+"""Axis Control Card firmware: two-channel position servo at 1 kHz behind `hal.AccHal`.
+
+Handlers
+    on_reset()               boot: absolute encoder positions, amplifiers off, NMT boot-up
+    on_tick()                servo interrupt: encoders, set-point interpolation, PID + FF, DAC,
+                             fault checks, heartbeat
+    on_frame(can_id, data)   NMT, SYNC (latch and send TPDO1/TPDO2), RPDO1 set-points,
+                             RPDO2 control
+
+Set-point timing (docs/firmware.md): at RT tick k the PC sends SYNC_k, then (after its compute
+time) the set-point S_k+1 it wants the axis to reach at SYNC_k+1.  The ACC interpolates
+linearly from wherever its reference is when S_k+1 arrives to S_k+1 at t(SYNC_k) + T_pc, where
+T_pc is the SYNC period measured on the ACC's own clock.  If the next set-point is late (PC
+jitter, lost frame) the reference keeps its slope for at most `extrapolate_max_ns`, then holds.
+Velocity feed-forward is the segment slope; acceleration feed-forward is the change of slope
+between consecutive segments divided by T_pc.
+
+Gains come from pole placement on the nominal rigid inertia J (output units):
+    J s^3 + Kd s^2 + Kp s + Ki = J (s + a w)(s^2 + 2 z w s + w^2),   w = 2 pi bandwidth
+so they stay right for whatever plant numbers the harness passes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from firmware import canmatrix as cm
+from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
+
+# Fault bits per channel (latched until a fault-reset edge).
+FAULT_FOLLOWING = 1
+FAULT_LIMIT = 2
+FAULT_AMP = 4  # overspeed: the amplifier is not doing what it is told (runaway)
+
+# CiA 301 / 402 emergency error codes.
+EMCY_NO_ERROR = 0x0000
+EMCY_FOLLOWING_ERROR = 0x8611
+EMCY_POSITION_LIMIT = 0x8612
+EMCY_OVERSPEED = 0x8400
+_EMCY_CODE = {FAULT_FOLLOWING: EMCY_FOLLOWING_ERROR, FAULT_LIMIT: EMCY_POSITION_LIMIT,
+              FAULT_AMP: EMCY_OVERSPEED}
+_FAULT_NAME = {FAULT_FOLLOWING: "following_error", FAULT_LIMIT: "joint_limit",
+               FAULT_AMP: "overspeed"}
+_FERR_SCALE = {"rot": 1e-6, "lin": 1e-7, "rpm": 1.0}  # ACCn_STATUS ferr fixed point
+
+
+@dataclass(frozen=True)
+class AccChannelConfig:
+    """One servo channel, everything in output-shaft units (rad or m; rpm for the spindle).
+
+    counts_per_unit   motor-encoder counts per output unit (gear ratio included); for an
+                      'rpm' channel, counts per spindle revolution (0: no encoder)
+    torque_per_volt   output torque [N m/V] or force [N/V] per DAC volt; for 'rpm', rpm/V
+    inertia           nominal inertia [kg m^2] or mass [kg] seen at the output
+    gravity_load      torque/force the actuator must supply along +axis to hold still (Z: m g)
+    """
+
+    name: str
+    kind: str
+    counts_per_unit: float
+    torque_per_volt: float
+    inertia: float = 1.0
+    gravity_load: float = 0.0
+    limit_min: float = -math.inf
+    limit_max: float = math.inf
+    ferr_limit: float = 0.01
+    v_max: float = 1.0
+    bandwidth_hz: float = 10.0
+    damping: float = 1.0
+    integral_pole_ratio: float = 1.0  # a: real pole at -a w for the integrator
+    vel_filter_hz: float = 200.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("rot", "lin", "rpm"):
+            raise ValueError(f"{self.name}: kind must be rot, lin or rpm")
+        if self.kind != "rpm" and (self.counts_per_unit <= 0 or self.inertia <= 0
+                                   or self.torque_per_volt <= 0):
+            raise ValueError(f"{self.name}: counts_per_unit, inertia, torque_per_volt > 0")
+
+    def gains(self) -> tuple[float, float, float]:
+        """(Kp, Ki, Kd) in torque per unit, per unit*s, per unit/s."""
+        w = 2.0 * math.pi * self.bandwidth_hz
+        a, z, j = self.integral_pole_ratio, self.damping, self.inertia
+        return (j * (1.0 + 2.0 * z * a) * w * w, j * a * w ** 3, j * (2.0 * z + a) * w)
+
+
+def _default_channels(node_id: int) -> tuple[AccChannelConfig, AccChannelConfig]:
+    # Drawing-like placeholders; the harness passes the plant's nominal numbers instead.
+    rot_cpu = 4 * 2000 * 100 / (2 * math.pi)  # 2000-line encoder, x4, 100:1 gear
+    table = {
+        "theta1": dict(counts_per_unit=rot_cpu, torque_per_volt=20.0, inertia=3.0,
+                       limit_min=-2.3, limit_max=2.3, ferr_limit=0.02, v_max=1.5),
+        "theta2": dict(counts_per_unit=rot_cpu, torque_per_volt=10.0, inertia=1.0,
+                       limit_min=-2.6, limit_max=2.6, ferr_limit=0.02, v_max=2.0),
+        "z": dict(counts_per_unit=4 * 2000 / 0.005, torque_per_volt=100.0, inertia=15.0,
+                  gravity_load=15.0 * 9.81, limit_min=-0.30, limit_max=0.05, ferr_limit=0.003,
+                  v_max=0.2),
+        "roll": dict(counts_per_unit=rot_cpu, torque_per_volt=2.0, inertia=0.05,
+                     limit_min=-3.0, limit_max=3.0, ferr_limit=0.03, v_max=3.0),
+        "pitch": dict(counts_per_unit=rot_cpu, torque_per_volt=2.0, inertia=0.05,
+                      limit_min=-1.6, limit_max=1.6, ferr_limit=0.03, v_max=3.0),
+        "spindle": dict(counts_per_unit=0.0, torque_per_volt=3000.0),
+    }
+    chans = []
+    for name, kind in cm.ACC_CHANNELS[node_id]:
+        chans.append(AccChannelConfig(name, kind, **table[name]))
+    return chans[0], chans[1]
+
+
+@dataclass(frozen=True)
+class AccConfig:
+    """One Axis Control Card."""
+
+    node_id: int
+    channels: tuple[AccChannelConfig, AccChannelConfig] = field(default=None)  # type: ignore
+    servo_period_ns: int = 1_000_000
+    pc_period_ns: int = 18_200_000
+    extrapolate_max_ns: int = 9_100_000  # keep the slope this long past a missing set-point
+    heartbeat_period_ns: int = DEFAULT_HEARTBEAT_PERIOD_NS
+    dac_volts: float = 10.0
+    dac_bits: int = 16
+    overspeed_factor: float = 1.5
+    accel_feedforward: bool = True
+
+    def __post_init__(self) -> None:
+        if self.node_id not in cm.ACC_CHANNELS:
+            raise ValueError(f"ACC node id must be one of {sorted(cm.ACC_CHANNELS)}")
+        if self.channels is None:
+            object.__setattr__(self, "channels", _default_channels(self.node_id))
+        kinds = tuple(k for _, k in cm.ACC_CHANNELS[self.node_id])
+        if tuple(c.kind for c in self.channels) != kinds:
+            raise ValueError(f"ACC{self.node_id} channel kinds must be {kinds}")
+
+
+class _Channel:
+    """Run-time state of one channel (firmware variables, floats in output units)."""
+
+    __slots__ = ("cfg", "scale", "kp", "ki", "kd", "inv_tpv", "beta", "last_raw", "counts",
+                 "pos", "vel", "integ", "active", "enable_req", "faults", "emcy_sent",
+                 "p0", "t0", "v", "t_end", "a_ff", "target", "volts", "rpm_cmd",
+                 "ferr_sync")
+
+    def __init__(self, cfg: AccChannelConfig, servo_period_s: float) -> None:
+        self.cfg = cfg
+        self.scale = cm.KIND_SCALE[cfg.kind]
+        self.kp, self.ki, self.kd = cfg.gains() if cfg.kind != "rpm" else (0.0, 0.0, 0.0)
+        self.inv_tpv = 1.0 / cfg.torque_per_volt if cfg.torque_per_volt else 0.0
+        self.beta = 1.0 - math.exp(-2.0 * math.pi * cfg.vel_filter_hz * servo_period_s)
+        self.last_raw = 0
+        self.counts = 0
+        self.pos = 0.0
+        self.vel = 0.0
+        self.integ = 0.0
+        self.active = False
+        self.enable_req = False
+        self.faults = 0
+        self.emcy_sent = 0
+        # Interpolation segment: ref(t) = p0 + v * (t - t0), valid until t_end (+ extrapolation)
+        self.p0 = 0.0
+        self.t0 = 0
+        self.v = 0.0
+        self.t_end = 0
+        self.a_ff = 0.0
+        self.target = 0.0
+        self.volts = 0.0
+        self.rpm_cmd = 0.0
+        self.ferr_sync = 0.0
+
+
+class AccFirmware:
+    """The servo card's program.  See the module docstring for the timing."""
+
+    def __init__(self, cfg: AccConfig, hal) -> None:  # hal: firmware.hal.AccHal
+        self.cfg = cfg
+        self.hal = hal
+        self.node_id = cfg.node_id
+        self.name = cm.NODE_NAMES[cfg.node_id]
+        tick_s = cfg.servo_period_ns * 1e-9
+        self._tick_s = tick_s
+        self.ch = [_Channel(c, tick_s) for c in cfg.channels]
+        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
+        self._dac_per_volt = ((1 << (cfg.dac_bits - 1)) - 1) / cfg.dac_volts
+        self._dac_max = (1 << (cfg.dac_bits - 1)) - 1
+        self._sp_id = cm.RPDO_BASE[0] + cfg.node_id
+        self._ctl_id = cm.RPDO_BASE[1] + cfg.node_id
+        self._sp_codec = cm.message(f"{self.name}_SETPOINT").codec
+        self._ctl_codec = cm.message(f"{self.name}_CONTROL").codec
+        self._pos_id = cm.TPDO_BASE[0] + cfg.node_id
+        self._st_id = cm.TPDO_BASE[1] + cfg.node_id
+        self._pos_codec = cm.message(f"{self.name}_POSITION").codec
+        self._st_codec = cm.message(f"{self.name}_STATUS").codec
+        self._emcy_codec = cm.message(f"{self.name}_EMCY").codec
+        self.t_sync_ns: int | None = None
+        self.pc_period_est_ns = float(cfg.pc_period_ns)
+        self._fault_reset_prev = False
+        self._power = False
+        self.sync_count = 0
+
+    # -- handlers ----------------------------------------------------------------------------
+    def on_reset(self) -> None:
+        """Power-on: encoders are absolute at boot (counters preset by the homing hardware)."""
+        for i, c in enumerate(self.ch):
+            raw = self.hal.read_encoder(i)
+            c.last_raw = raw
+            c.counts = raw
+            c.pos = raw / c.cfg.counts_per_unit if c.cfg.counts_per_unit else 0.0
+            c.vel = c.integ = c.v = c.a_ff = c.volts = c.rpm_cmd = 0.0
+            c.active = c.enable_req = False
+            c.faults = c.emcy_sent = 0
+            c.p0 = c.target = c.pos
+            self.hal.set_amp_enable(i, False)
+            self.hal.write_dac(i, 0)
+        self.t_sync_ns = None
+        self.pc_period_est_ns = float(self.cfg.pc_period_ns)
+        self._fault_reset_prev = False
+        self.nmt.reset()
+
+    def on_tick(self) -> None:
+        """Servo interrupt."""
+        hal = self.hal
+        now = hal.now_ns()
+        power = hal.power_ok()
+        self._power = power
+        operational = self.nmt.operational
+        for i, c in enumerate(self.ch):
+            self._read(i, c)
+            want = c.enable_req and power and operational and c.faults == 0
+            if want != c.active:
+                self._activate(i, c, want, now)
+            if not c.active:
+                continue
+            if c.cfg.kind == "rpm":
+                self._dac(i, c, c.rpm_cmd * c.inv_tpv)
+                continue
+            self._servo(i, c, now)
+        self.nmt.tick()
+
+    def on_frame(self, can_id: int, data: bytes) -> None:
+        if can_id == cm.SYNC_ID:
+            self._on_sync()
+        elif can_id == self._sp_id:
+            if self.nmt.operational:
+                self._on_setpoint(data)
+        elif can_id == self._ctl_id:
+            if self.nmt.operational:
+                self._on_control(data)
+        else:
+            self.nmt.handle_frame(can_id, data)
+
+    # -- servo -------------------------------------------------------------------------------
+    def _read(self, i: int, c: _Channel) -> None:
+        raw = self.hal.read_encoder(i)
+        # The 32-bit counter wraps; the position is accumulated from wrapped deltas.
+        d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+        c.last_raw = raw
+        if c.cfg.counts_per_unit:
+            c.counts += d
+            pos = c.counts / c.cfg.counts_per_unit
+            c.vel += c.beta * ((pos - c.pos) / self._tick_s - c.vel)
+            c.pos = pos
+
+    def _ref(self, c: _Channel, t: int) -> tuple[float, float]:
+        """Interpolated reference and its slope at board time t."""
+        if t <= c.t_end + self.cfg.extrapolate_max_ns:
+            return c.p0 + c.v * (t - c.t0) * 1e-9, c.v
+        return c.p0 + c.v * (c.t_end + self.cfg.extrapolate_max_ns - c.t0) * 1e-9, 0.0
+
+    def _servo(self, i: int, c: _Channel, now: int) -> None:
+        ref, vref = self._ref(c, now)
+        e = ref - c.pos
+        cfg = c.cfg
+        if abs(e) > cfg.ferr_limit:
+            self._fault(i, c, FAULT_FOLLOWING, e)
+            return
+        if not cfg.limit_min <= c.pos <= cfg.limit_max:
+            self._fault(i, c, FAULT_LIMIT, c.pos)
+            return
+        if abs(c.vel) > self.cfg.overspeed_factor * cfg.v_max:
+            self._fault(i, c, FAULT_AMP, c.vel)
+            return
+        a_ff = c.a_ff if vref != 0.0 else 0.0
+        u = (cfg.inertia * a_ff + c.kp * e + c.kd * (vref - c.vel) + c.ki * c.integ
+             + cfg.gravity_load)
+        volts = u * c.inv_tpv
+        # Conditional integration: stop integrating while the DAC is saturated in the
+        # direction the error would push it (no windup against the amplifier limit).
+        lim = self.cfg.dac_volts
+        if not ((volts >= lim and e > 0.0) or (volts <= -lim and e < 0.0)):
+            c.integ += e * self._tick_s
+        self._dac(i, c, volts)
+
+    def _dac(self, i: int, c: _Channel, volts: float) -> None:
+        lim = self.cfg.dac_volts
+        volts = lim if volts > lim else (-lim if volts < -lim else volts)
+        c.volts = volts
+        self.hal.write_dac(i, round(volts * self._dac_per_volt))
+
+    def _activate(self, i: int, c: _Channel, on: bool, now: int) -> None:
+        c.active = on
+        c.integ = 0.0
+        # Start (or stop) from where the axis is: the reference never jumps.
+        c.p0 = c.target = c.pos
+        c.t0 = c.t_end = now
+        c.v = c.a_ff = 0.0
+        if not on:
+            self.hal.write_dac(i, 0)
+            c.volts = 0.0
+        self.hal.set_amp_enable(i, on)
+
+    def _fault(self, i: int, c: _Channel, bit: int, value: float) -> None:
+        c.faults |= bit
+        self._activate(i, c, False, self.hal.now_ns())
+        if not c.emcy_sent & bit:
+            c.emcy_sent |= bit
+            detail = round(value / c.scale) if c.cfg.kind != "rpm" else round(value)
+            detail = max(-(1 << 31), min((1 << 31) - 1, detail))
+            if self.nmt.emcy_allowed:
+                self.hal.can_send(cm.EMCY_BASE + self.node_id,
+                                  self._emcy_codec.pack(_EMCY_CODE[bit], 0x81, i, detail))
+            self.hal.report("acc_fault", axis=c.cfg.name, fault=_FAULT_NAME[bit], value=value)
+
+    # -- frames ------------------------------------------------------------------------------
+    def _on_sync(self) -> None:
+        now = self.hal.now_ns()
+        if self.t_sync_ns is not None:
+            dt = now - self.t_sync_ns
+            nom = self.cfg.pc_period_ns
+            if 0.5 * nom < dt < 1.5 * nom:  # ignore missed or doubled SYNCs
+                self.pc_period_est_ns += 0.05 * (dt - self.pc_period_est_ns)
+        self.t_sync_ns = now
+        self.sync_count += 1
+        raw_pos = []
+        raw_ferr = []
+        for i, c in enumerate(self.ch):
+            self._read(i, c)  # latch at this instant
+            if c.cfg.kind == "rpm":
+                raw_pos.append(round(c.vel * 60.0))  # measured spindle speed
+                raw_ferr.append(0)
+                continue
+            raw_pos.append(round(c.pos / c.scale))
+            ferr = self._ref(c, now)[0] - c.pos if c.active else 0.0
+            c.ferr_sync = ferr
+            f = round(ferr / _FERR_SCALE[c.cfg.kind])
+            raw_ferr.append(max(-32768, min(32767, f)))
+        if not self.nmt.operational:
+            return
+        self.hal.can_send(self._pos_id, self._pos_codec.pack(*raw_pos))
+        st = []
+        for c in self.ch:
+            st += [c.active, bool(c.faults & FAULT_FOLLOWING), bool(c.faults & FAULT_LIMIT),
+                   bool(c.faults & FAULT_AMP)]
+        self.hal.can_send(self._st_id, self._st_codec.pack(*st, self._power, *raw_ferr))
+        for c in self.ch:
+            if c.cfg.kind != "rpm":
+                self.hal.probe(f"{c.cfg.name}.ferr", c.ferr_sync)
+            self.hal.probe(f"{c.cfg.name}.dac_v", c.volts)
+
+    def _on_setpoint(self, data: bytes) -> None:
+        raw = self._sp_codec.unpack(bytes(data))
+        now = self.hal.now_ns()
+        t_sync = self.t_sync_ns if self.t_sync_ns is not None else now
+        period = self.pc_period_est_ns
+        for c, r in zip(self.ch, raw, strict=True):
+            if c.cfg.kind == "rpm":
+                c.rpm_cmd = float(r)
+                continue
+            cfg = c.cfg
+            target = min(cfg.limit_max, max(cfg.limit_min, r * c.scale))  # soft limits
+            c.target = target
+            if not c.active:
+                continue
+            p_now, v_old = self._ref(c, now)
+            t_end = t_sync + round(period)
+            remaining = t_end - now
+            if remaining < period * 0.25:  # very late set-point: do not demand a huge slope
+                remaining = round(period * 0.25)
+                t_end = now + remaining
+            v_new = (target - p_now) / (remaining * 1e-9)
+            c.a_ff = (v_new - v_old) / (period * 1e-9) if self.cfg.accel_feedforward else 0.0
+            c.p0, c.t0, c.v, c.t_end = p_now, now, v_new, t_end
+
+    def _on_control(self, data: bytes) -> None:
+        en0, en1, fault_reset, _seq = self._ctl_codec.unpack(bytes(data))
+        self.ch[0].enable_req = bool(en0)
+        self.ch[1].enable_req = bool(en1)
+        if fault_reset and not self._fault_reset_prev:
+            had = any(c.faults for c in self.ch)
+            for c in self.ch:
+                c.faults = 0
+                c.emcy_sent = 0
+            if had:
+                self.hal.report("acc_fault_reset")
+                if self.nmt.emcy_allowed:
+                    self.hal.can_send(cm.EMCY_BASE + self.node_id,
+                                      self._emcy_codec.pack(EMCY_NO_ERROR, 0, 0xFF, 0))
+        self._fault_reset_prev = bool(fault_reset)

@@ -1,0 +1,408 @@
+"""Industrial PC firmware: the 18.2 ms real-time loop behind `hal.PcHal`.
+
+Handlers
+    on_reset()               boot-up heartbeat, NMT master waits for the nodes' boot-ups
+    on_tick()                RT tick: SYNC first, force block from the DPM, NMT master and
+                             heartbeat consumer, pendant, supervisor, active verb, set-points
+                             for the next tick (ACCn_SETPOINT x3), ACCn_CONTROL on change,
+                             PC heartbeat word, probes
+    on_frame(can_id, data)   ACCn_POSITION, ACCn_STATUS, EMCY, heartbeats, SP_STATUS
+
+Supervisor states: 'boot' (until NMT start), 'idle' (servo off), 'servo' (servo on, holding
+or running a verb), 'paused' (force pause: motion aborted, holding, waits for ClearPause),
+'fault' (EMCY, lost node, stale force data, ACC fault bits, IK failure: amplifiers off, queue
+flushed, waits for FaultReset).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from firmware import canmatrix as cm
+from firmware import dpm_map as dm
+from firmware import kinematics as kin
+from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
+from firmware.commands import Command
+from firmware.verbs import VERBS, Verb
+
+STATE_CODES = {"boot": 0, "idle": 1, "servo": 2, "paused": 3, "fault": 4}
+_READ_LEN = dm.SP_HEARTBEAT + 1  # force block, trailing seq, SP status, stop threshold, hb
+
+
+@dataclass(frozen=True)
+class PcConfig:
+    """The PC's real-time loop and its nominal robot model."""
+
+    node_id: int = cm.NODE_PC
+    period_ns: int = 18_200_000
+    acc_nodes: tuple[int, ...] = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
+    sp_node: int = cm.NODE_SP
+    kin: kin.KinematicParams = field(default_factory=kin.KinematicParams)
+    joint_limits: tuple[tuple[float, float], ...] = (
+        (-2.3, 2.3), (-2.6, 2.6), (-0.30, 0.05), (-3.0, 3.0), (-1.6, 1.6))
+    joint_v_max: tuple[float, ...] = (0.5, 0.6, 0.05, 1.0, 1.0)  # rad/s, m/s
+    joint_a_max: tuple[float, ...] = (1.0, 1.2, 0.2, 2.0, 2.0)  # rad/s^2, m/s^2
+    lin_v_max_m_s: float = 0.1
+    lin_a_max_m_s2: float = 0.1
+    ang_v_max_rad_s: float = 0.5
+    ang_a_max_rad_s2: float = 1.0
+    pause_threshold_n: float = 44.5
+    pause_check: bool = True
+    use_semaphore: bool = True
+    sem_retries: int = 64
+    stale_ticks_fault: int = 3  # consecutive ticks without a new force block
+    boot_timeout_ns: int = 2_000_000_000
+    consumer_timeout_ns: int = 300_000_000
+    heartbeat_period_ns: int = DEFAULT_HEARTBEAT_PERIOD_NS
+    max_commands_per_tick: int = 4
+    path_check_points: int = 64
+    control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
+
+
+class PcFirmware:
+    """The PC's RT program (also the `VerbContext` of firmware.verbs)."""
+
+    def __init__(self, cfg: PcConfig, hal) -> None:  # hal: firmware.hal.PcHal
+        self.cfg = cfg
+        self.hal = hal
+        self.dt_s = cfg.period_ns * 1e-9
+        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
+        self.master = NmtMaster(hal, tuple(cfg.acc_nodes) + (cfg.sp_node,),
+                                cfg.boot_timeout_ns, cfg.consumer_timeout_ns)
+        self._sp_codecs = {n: cm.message(f"{cm.NODE_NAMES[n]}_SETPOINT").codec
+                           for n in cfg.acc_nodes}
+        self._ctl_codecs = {n: cm.message(f"{cm.NODE_NAMES[n]}_CONTROL").codec
+                            for n in cfg.acc_nodes}
+        self._pos = {cm.TPDO_BASE[0] + n: (n, cm.message(f"{cm.NODE_NAMES[n]}_POSITION").codec)
+                     for n in cfg.acc_nodes}
+        self._st = {cm.TPDO_BASE[1] + n: (n, cm.message(f"{cm.NODE_NAMES[n]}_STATUS").codec)
+                    for n in cfg.acc_nodes}
+        self._emcy_codec = cm.message("ACC1_EMCY").codec  # same layout for every node
+        self._sync_codec = cm.message("SYNC").codec
+        # Where each joint sits on the ACCs: node -> (axis index or None for the spindle) x2
+        self._layout = {n: tuple(cm.AXES.index(a) if k != "rpm" else None
+                                 for a, k in cm.ACC_CHANNELS[n]) for n in cfg.acc_nodes}
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self.state = "boot"
+        self.sync_counter = 0
+        self.ticks = 0
+        self.q_meas: tuple[float, ...] = (0.0,) * 5
+        self.q_cmd: tuple[float, ...] = (0.0,) * 5
+        self.q_next: tuple[float, ...] = (0.0,) * 5
+        self.spindle_rpm = 0.0
+        self.servo_on = False
+        self.queue: deque[Command] = deque()
+        self.verb: Verb | None = None
+        self.acc_status: dict[int, tuple[int, ...]] = {}
+        self.pos_seen: set[int] = set()
+        self._pos_buf = [0.0] * 5
+        self._enables: dict[int, tuple[bool, bool]] = {n: (False, False)
+                                                       for n in self.cfg.acc_nodes}
+        self._fault_reset_flag = False
+        self._ctl_seq = {n: 0 for n in self.cfg.acc_nodes}
+        self._ctl_sent: dict[int, tuple[int, int, int]] = {}
+        self._ctl_mismatch = {n: 0 for n in self.cfg.acc_nodes}
+        self._emcy_pending: list[tuple[int, int, int, int]] = []
+        # DPM force data
+        self.force_n: tuple[float, ...] = (0.0,) * 6
+        self.force_mag_n = 0.0
+        self.force_seq: int | None = None
+        self.sp_status = 0
+        self.stale_ticks = 0
+        self.stale_count = 0
+        self.torn_count = 0
+        self.sem_busy_count = 0
+        self._stale_reported = False
+        self._pc_control = dm.CONTROL_PAUSE_CHECK if self.cfg.pause_check else 0
+        self._clear_pause_pending = False
+        self._pause_reported = False
+        self._stop_reported = False
+
+    # -- handlers ----------------------------------------------------------------------------
+    def on_reset(self) -> None:
+        self._reset_state()
+        self.nmt.reset()
+        self.master.reset()
+
+    def on_tick(self) -> None:
+        hal = self.hal
+        # SYNC first: every node latches its inputs at this instant.
+        self.sync_counter = self.sync_counter % 240 + 1
+        hal.can_send(cm.SYNC_ID, self._sync_codec.pack(self.sync_counter))
+        self.ticks += 1
+        self._read_force()
+        if self.master.tick():
+            self._network_started()
+        if self.state != "boot":
+            self._poll_pendant()
+            self._supervise()
+            self._run_verb()
+            self._send_outputs()
+            hal.dpm_write(dm.PC_HEARTBEAT, [self.ticks & 0xFFFF])
+        self.nmt.tick()
+
+    def on_frame(self, can_id: int, data: bytes) -> None:
+        if can_id in self._pos:
+            node, codec = self._pos[can_id]
+            raw = codec.unpack(bytes(data))
+            for idx, r in zip(self._layout[node], raw, strict=True):
+                if idx is not None:
+                    self._pos_buf[idx] = r * cm.KIND_SCALE[cm.AXIS_KIND[cm.AXES[idx]]]
+            self.pos_seen.add(node)
+            self.q_meas = tuple(self._pos_buf)
+        elif can_id in self._st:
+            node, codec = self._st[can_id]
+            self.acc_status[node] = codec.unpack(bytes(data))
+        elif cm.EMCY_BASE < can_id <= cm.EMCY_BASE + 0x7F and len(data) == 8:
+            code, reg, axis, detail = self._emcy_codec.unpack(bytes(data))
+            node = can_id - cm.EMCY_BASE
+            if code == 0:
+                self.hal.report("emcy_reset", node=node)
+            else:
+                self.hal.report("emcy", node=node, name=cm.NODE_NAMES.get(node),
+                                code=code, axis=axis, detail=detail)
+                self._emcy_pending.append((node, code, axis, detail))
+        elif not self.master.handle_frame(can_id, data):
+            self.nmt.handle_frame(can_id, data)
+
+    # -- VerbContext -------------------------------------------------------------------------
+    def power_ok(self) -> bool:
+        """Motor power rail live, as every ACC reports it (status bit 16)."""
+        return (len(self.acc_status) == len(self.cfg.acc_nodes)
+                and all(st[8] for st in self.acc_status.values()))
+
+    def _axis_enabled(self) -> list[bool]:
+        out = []
+        for n in self.cfg.acc_nodes:
+            st = self.acc_status.get(n)
+            for ch, idx in enumerate(self._layout[n]):
+                if idx is not None:
+                    out.append(bool(st and st[4 * ch]))
+        return out
+
+    def all_enabled(self) -> bool:
+        en = self._axis_enabled()
+        return len(en) == 5 and all(en)
+
+    def all_disabled(self) -> bool:
+        return not any(self._axis_enabled())
+
+    def set_servo(self, on: bool) -> None:
+        """Enable / disable every channel.  Set-points restart from the measured position."""
+        if on and not self.servo_on:
+            self.q_cmd = self.q_next = self.q_meas
+        self.servo_on = on
+        if not on:
+            self.spindle_rpm = 0.0
+        for n in self.cfg.acc_nodes:
+            self._enables[n] = (on, on)
+        self.state = "servo" if on else ("idle" if self.state == "servo" else self.state)
+        self.hal.report("servo", on=on)
+
+    def set_pause_threshold(self, force_n: float, check: bool) -> None:
+        raw = max(0, min(0xFFFF, round(force_n / dm.FORCE_SCALE_N)))
+        self.hal.dpm_write(dm.PC_PAUSE_THRESHOLD, [raw])
+        if check:
+            self._pc_control |= dm.CONTROL_PAUSE_CHECK
+        else:
+            self._pc_control &= ~dm.CONTROL_PAUSE_CHECK
+        self.hal.report("pause_threshold", force_n=force_n, check=check)
+
+    def clear_pause(self) -> None:
+        self._clear_pause_pending = True
+        self._pause_reported = False
+        if self.state == "paused":
+            self.state = "servo" if self.servo_on else "idle"
+        self.hal.report("pause_cleared")
+
+    def fault_reset(self) -> None:
+        self._fault_reset_flag = True
+        self._emcy_pending.clear()
+        self._stale_reported = False
+        self._stop_reported = False
+        if self.state == "fault":
+            self.state = "idle"
+        self.hal.report("fault_reset")
+
+    # -- RT loop pieces ----------------------------------------------------------------------
+    def _network_started(self) -> None:
+        self.nmt.enter(cm.STATE_OPERATIONAL)
+        self.state = "idle"
+        self.hal.dpm_write(dm.PC_PAUSE_THRESHOLD, [
+            round(self.cfg.pause_threshold_n / dm.FORCE_SCALE_N), 0, self._pc_control, 0])
+
+    def _read_force(self) -> None:
+        hal = self.hal
+        if self.cfg.use_semaphore:
+            for _ in range(self.cfg.sem_retries):
+                if hal.dpm_sem_request(dm.SEM_FORCE):
+                    break
+            else:
+                self.sem_busy_count += 1
+                return
+            w = hal.dpm_read(dm.FORCE_SEQ, _READ_LEN)
+            hal.dpm_sem_release(dm.SEM_FORCE)
+        else:
+            w = hal.dpm_read(dm.FORCE_SEQ, _READ_LEN)
+        self.sp_status = w[dm.SP_STATUS]
+        seq, seq_end = w[dm.FORCE_SEQ], w[dm.FORCE_SEQ_END]
+        if seq != seq_end:
+            # The SP was writing while we read (possible only without the semaphore):
+            # keep the last good block.
+            self.torn_count += 1
+            hal.report("torn_read", seq=seq, seq_end=seq_end, count=self.torn_count)
+            return
+        if seq == self.force_seq:
+            self.stale_ticks += 1
+            self.stale_count += 1
+            return
+        self.stale_ticks = 0
+        self.force_seq = seq
+        f = [v - 0x10000 if v & 0x8000 else v for v in w[dm.FORCE_FT:dm.FORCE_FT + 6]]
+        self.force_n = tuple([v * dm.FORCE_SCALE_N for v in f[:3]]
+                             + [v * dm.TORQUE_SCALE_NM for v in f[3:]])
+        fx, fy, fz = self.force_n[:3]
+        self.force_mag_n = math.sqrt(fx * fx + fy * fy + fz * fz)
+
+    def _poll_pendant(self) -> None:
+        for _ in range(self.cfg.max_commands_per_tick):
+            c = self.hal.pendant_poll()
+            if c is None:
+                break
+            self.queue.append(c)
+
+    def _enter_fault(self, reason: str, **details) -> None:
+        if self.state == "fault":
+            return
+        self._abort_verb()
+        self.servo_on = False
+        self.spindle_rpm = 0.0
+        for n in self.cfg.acc_nodes:
+            self._enables[n] = (False, False)
+        flushed = len(self.queue)
+        self.queue.clear()
+        self.state = "fault"
+        self.hal.report("fault", reason=reason, flushed=flushed, **details)
+
+    def _abort_verb(self) -> None:
+        if self.verb is not None:
+            self.verb.abort(self)
+            self.hal.report("verb_abort", verb=self.verb.name)
+            self.verb = None
+        self.q_next = self.q_cmd
+
+    def _supervise(self) -> None:
+        if self._emcy_pending:
+            node, code, axis, detail = self._emcy_pending[0]
+            self._emcy_pending.clear()
+            self._enter_fault("emcy", node=node, code=code, axis=axis)
+        if self.master.lost:
+            self._enter_fault("node_lost", nodes=sorted(self.master.lost))
+        if self.stale_ticks >= self.cfg.stale_ticks_fault and not self._stale_reported:
+            self._stale_reported = True
+            self.hal.report("force_stale", ticks=self.stale_ticks)
+            self._enter_fault("force_stale")
+        for n, st in self.acc_status.items():
+            if self.servo_on and (st[1] or st[2] or st[3] or st[5] or st[6] or st[7]):
+                self._enter_fault("acc_fault_bits", node=n)
+        if self.sp_status & dm.STATUS_STOP and not self._stop_reported:
+            self._stop_reported = True
+            self.hal.report("sp_stop")
+        if self.servo_on and self.acc_status and not self.power_ok():
+            self._abort_verb()
+            self.hal.report("power_lost")
+            self.set_servo(False)
+        if (self.sp_status & dm.STATUS_PAUSE and self.state == "servo"
+                and not self._pause_reported):
+            self._pause_reported = True
+            self._abort_verb()
+            self.spindle_rpm = 0.0
+            self.state = "paused"
+            self.hal.report("pause", force_n=self.force_mag_n)
+
+    def _run_verb(self) -> None:
+        hal = self.hal
+        self.q_next = self.q_cmd if self.servo_on else self.q_meas
+        if self.verb is None and self.queue:
+            c = self.queue[0]
+            cls = VERBS.get(getattr(c, "verb", ""))
+            if cls is None:
+                self.queue.popleft()
+                hal.report("command_rejected", command=type(c).__name__, reason="no such verb")
+            elif self.state in cls.states:
+                self.queue.popleft()
+                v = cls(c)
+                if cls.needs_servo and not self.servo_on:
+                    hal.report("command_rejected", command=type(c).__name__,
+                               reason="servo off")
+                elif v.start(self):
+                    self.verb = v
+                    hal.report("verb_start", verb=v.name, command=repr(c))
+                else:
+                    hal.report("command_rejected", command=type(c).__name__, reason=v.reason)
+        if self.verb is not None:
+            v = self.verb
+            done = v.step(self)
+            if done:
+                self.verb = None
+                if v.ok:
+                    hal.report("verb_done", verb=v.name)
+                else:
+                    hal.report("verb_failed", verb=v.name, reason=v.reason)
+                    if v.moves:
+                        self._enter_fault("verb_failed", verb=v.name)
+                        self.q_next = self.q_cmd
+
+    def _send_outputs(self) -> None:
+        hal = self.hal
+        q = self.q_next
+        if self.servo_on:
+            self.q_cmd = q
+        else:
+            self.q_cmd = self.q_meas
+        for n in self.cfg.acc_nodes:
+            raw = []
+            for idx, (_name, kind) in zip(self._layout[n], cm.ACC_CHANNELS[n], strict=True):
+                if idx is None:
+                    raw.append(round(self.spindle_rpm / cm.RPM_SCALE))
+                else:
+                    raw.append(round(q[idx] / cm.KIND_SCALE[kind]))
+            hal.can_send(cm.RPDO_BASE[0] + n, self._sp_codecs[n].pack(*raw))
+        fr = 1 if self._fault_reset_flag else 0
+        self._fault_reset_flag = False
+        for n in self.cfg.acc_nodes:
+            e0, e1 = self._enables[n]
+            want = (int(e0), int(e1), fr)
+            st = self.acc_status.get(n)
+            resend = False
+            if st is not None and self.power_ok() and not fr:
+                if (bool(st[0]), bool(st[4])) != (e0, e1):
+                    self._ctl_mismatch[n] += 1
+                    resend = self._ctl_mismatch[n] % self.cfg.control_resend_ticks == 0
+                else:
+                    self._ctl_mismatch[n] = 0
+            if want != self._ctl_sent.get(n) or resend:
+                self._ctl_seq[n] = (self._ctl_seq[n] + 1) & 0xFF
+                hal.can_send(cm.RPDO_BASE[1] + n, self._ctl_codecs[n].pack(*want,
+                                                                           self._ctl_seq[n]))
+                self._ctl_sent[n] = want
+        ctl = self._pc_control | (dm.CONTROL_CLEAR_PAUSE if self._clear_pause_pending else 0)
+        self._clear_pause_pending = False
+        if ctl != getattr(self, "_ctl_word_sent", None):
+            hal.dpm_write(dm.PC_CONTROL, [ctl])
+            self._ctl_word_sent = ctl
+        try:
+            pose = kin.fk(q, self.cfg.kin)
+        except (ValueError, OverflowError):
+            return
+        for name, v in zip(("cmd_x", "cmd_y", "cmd_z", "cmd_yaw", "cmd_pitch"), pose,
+                           strict=True):
+            hal.probe(name, v)
+        for name, v in zip(cm.AXES, q, strict=True):
+            hal.probe(f"q_cmd.{name}", v)
+        hal.probe("force_mag_n", self.force_mag_n)
+        hal.probe("state", STATE_CODES[self.state])

@@ -1,0 +1,312 @@
+"""Safety Processor firmware behind `hal.SafetyHal` (paper section 2.0).
+
+Handlers
+    on_reset()               boot: relay permit low until a first good sample, NMT boot-up
+    on_sample(counts)        A/D-complete interrupt (1 kHz): scale, stop / pause / guard
+                             monitor, publish the force block and status to the DPM
+    on_frame(can_id, data)   NMT; SYNC: latch redundant encoders, send SP_ENC_A/B, SP_STATUS;
+                             ACCn_POSITION: cross-check against the redundant encoders
+    on_tick()                not used (the A/D interrupt is the SP's periodic activity)
+
+The force stop threshold is the SP's own (configuration, never read from the PC): above it the
+SP drops the relay permit, which opens the motor power relay; the permit comes back only once
+the force is below the threshold again, and only the operator's power-on button then closes
+the relay.  The pause threshold and guarded-move threshold are written by the PC in the DPM.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from firmware import canmatrix as cm
+from firmware import dpm_map as dm
+from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
+
+LBF_N = 4.4482216152605  # newtons per pound-force
+
+EMCY_FORCE_STOP = 0xFF10
+EMCY_ENCODER_MISMATCH = 0xFF20
+EMCY_PC_WATCHDOG = 0xFF30
+
+_ACC_POS_AXES = {cm.TPDO_BASE[0] + n: tuple(a for a, k in cm.ACC_CHANNELS[n] if k != "rpm")
+                 for n in cm.ACC_CHANNELS}
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Safety Processor configuration.
+
+    Force chain per channel (Fx Fy Fz Mx My Mz): volts = counts * ad_range_v / 2**(ad_bits-1),
+    value = (volts - offset_v) * gain (N/V for forces, N m/V for moments).
+
+    Thresholds (the paper gives no numbers; chosen from its context): guiding forces are up to
+    about 8 lbf (35.6 N, section 4.2), so the default pause threshold is 10 lbf (44.5 N) and
+    the stop threshold, "higher than the pause threshold", 20 lbf (89.0 N).  Both act on the
+    magnitude of the force vector (Fx, Fy, Fz).
+    """
+
+    node_id: int = cm.NODE_SP
+    ad_bits: int = 12
+    ad_range_v: float = 10.0  # bipolar: +-ad_range_v
+    force_gain: tuple[float, ...] = (20.0, 20.0, 20.0, 1.0, 1.0, 1.0)
+    force_offset_v: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    stop_threshold_n: float = 20.0 * LBF_N
+    pause_threshold_default_n: float = 10.0 * LBF_N
+    redundant_counts_per_unit: tuple[float, ...] = (4 * 2000 * 10 / (2 * math.pi),) * 2 + (
+        4 * 2000 / 0.005,) + (4 * 2000 * 10 / (2 * math.pi),) * 2
+    # Cross-check tolerance per axis (rad, rad, m, rad, rad): joint compliance under load plus
+    # both encoders' quantisation and the primary's gear backlash.
+    enc_tolerance: tuple[float, ...] = (0.005, 0.005, 0.001, 0.01, 0.01)
+    mismatch_count: int = 2  # consecutive SYNCs out of tolerance before flagging
+    mismatch_trips_relay: bool = True
+    acc_silent_syncs: int = 3  # SYNCs without an ACC position report count as a mismatch
+    pc_watchdog_ns: int = 200_000_000  # PC_HEARTBEAT must change this often; 0 = off
+    pc_watchdog_trips_relay: bool = True
+    heartbeat_period_ns: int = DEFAULT_HEARTBEAT_PERIOD_NS
+
+    def __post_init__(self) -> None:
+        if len(self.force_gain) != 6 or len(self.force_offset_v) != 6:
+            raise ValueError("force_gain and force_offset_v need 6 channels")
+        if len(self.redundant_counts_per_unit) != 5 or len(self.enc_tolerance) != 5:
+            raise ValueError("redundant_counts_per_unit and enc_tolerance need 5 axes")
+        if self.stop_threshold_n <= self.pause_threshold_default_n:
+            raise ValueError("the stop threshold must be higher than the pause threshold")
+
+
+def _w16(v: int) -> int:
+    return v & 0xFFFF
+
+
+def _s16(v: int) -> int:
+    return v - 0x10000 if v & 0x8000 else v
+
+
+class SafetyFirmware:
+    """The Safety Processor's program."""
+
+    def __init__(self, cfg: SafetyConfig, hal) -> None:  # hal: firmware.hal.SafetyHal
+        self.cfg = cfg
+        self.hal = hal
+        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
+        lsb = cfg.ad_range_v / (1 << (cfg.ad_bits - 1))
+        self._lsb_v = lsb
+        self._gain = cfg.force_gain
+        self._off = cfg.force_offset_v
+        self._enc_a = cm.message("SP_ENC_A").codec
+        self._enc_b = cm.message("SP_ENC_B").codec
+        self._status_codec = cm.message("SP_STATUS").codec
+        self._emcy_codec = cm.message("SP_EMCY").codec
+        self._pos_codecs = {cm.TPDO_BASE[0] + n: cm.message(f"{cm.NODE_NAMES[n]}_POSITION").codec
+                            for n in cm.ACC_CHANNELS}
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self.seq = 0
+        self.sem_busy = 0  # samples not published because the PC held the semaphore
+        self.samples = 0
+        self.force = (0.0,) * 6
+        self.force_mag_n = 0.0
+        self.pause = False
+        self.stop = False
+        self.guard = False
+        self.pause_check = False
+        self.permit = False
+        self.mismatch = False
+        self.pc_watchdog_expired = False
+        self._have_sample = False
+        self._clear_prev = False
+        self._pc_hb = None
+        self._pc_hb_ns = 0
+        self._enc_raw = [0] * 5
+        self._enc_counts = [0] * 5
+        self.red_pos = [0.0] * 5  # redundant positions latched at the last SYNC
+        self._bad = [0] * 5
+        self._good_all = 0
+        self._silent = {n: -1 for n in cm.ACC_CHANNELS}  # SYNCs since report, -1 unarmed
+        self._stop_threshold_raw = round(self.cfg.stop_threshold_n / dm.FORCE_SCALE_N)
+
+    # -- handlers ----------------------------------------------------------------------------
+    def on_reset(self) -> None:
+        self._reset_state()
+        self.hal.set_relay_permit(False)
+        for i in range(5):
+            raw = self.hal.read_redundant_encoder(i)
+            self._enc_raw[i] = raw
+            self._enc_counts[i] = raw
+            self.red_pos[i] = raw / self.cfg.redundant_counts_per_unit[i]
+        self.hal.dpm_write(dm.SP_STOP_THRESHOLD, [_w16(self._stop_threshold_raw)])
+        self.nmt.reset()
+
+    def on_tick(self) -> None:
+        """Unused: all periodic work hangs off the A/D interrupt."""
+
+    def on_sample(self, counts: tuple[int, ...]) -> None:
+        """A/D conversion complete: 6 signed counts Fx Fy Fz Mx My Mz."""
+        hal = self.hal
+        cfg = self.cfg
+        lsb = self._lsb_v
+        g, o = self._gain, self._off
+        f = tuple((counts[i] * lsb - o[i]) * g[i] for i in range(6))
+        self.force = f
+        mag = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        self.force_mag_n = mag
+        self.samples += 1
+        now = hal.now_ns()
+
+        # Stop first: nothing below may delay opening the relay.
+        power = hal.power_sensed()
+        if mag > cfg.stop_threshold_n:
+            if not self.stop:
+                self.stop = True
+                hal.report("force_stop", force_n=mag, threshold_n=cfg.stop_threshold_n)
+                self._emcy(EMCY_FORCE_STOP, 0xFF, round(mag / dm.FORCE_SCALE_N))
+        elif self.stop and power:
+            self.stop = False  # below threshold and the operator has re-closed the relay
+        self._have_sample = True
+
+        # What the PC wrote: thresholds, control bits, its heartbeat (one block read).
+        pause_raw, guard_raw, control, pc_hb = self.hal.dpm_read(dm.PC_PAUSE_THRESHOLD, 4)
+        self._watchdog(pc_hb, now)
+        self._update_permit(mag)
+        pause_th = pause_raw * dm.FORCE_SCALE_N if pause_raw else cfg.pause_threshold_default_n
+        check = bool(control & dm.CONTROL_PAUSE_CHECK)
+        clear = bool(control & dm.CONTROL_CLEAR_PAUSE)
+        if clear and not self._clear_prev:
+            self.pause = False
+        self._clear_prev = clear
+        if check and mag > pause_th and not self.pause:
+            self.pause = True
+            hal.report("force_pause", force_n=mag, threshold_n=pause_th)
+        if control & dm.CONTROL_GUARD_ENABLE and guard_raw:
+            if mag > guard_raw * dm.FORCE_SCALE_N:
+                self.guard = True
+        else:
+            self.guard = False
+
+        self._publish(counts, f, now)
+        self.pause_check = check
+        status = self.status_word(power)
+        hal.dpm_write(dm.SP_STATUS, [status, _w16(self._stop_threshold_raw),
+                                     self.samples & 0xFFFF])
+        self.nmt.tick()
+
+    def on_frame(self, can_id: int, data: bytes) -> None:
+        if can_id == cm.SYNC_ID:
+            self._on_sync()
+        elif can_id in self._pos_codecs:
+            if self.nmt.operational:
+                self._cross_check(can_id, data)
+        else:
+            self.nmt.handle_frame(can_id, data)
+
+    # -- pieces ------------------------------------------------------------------------------
+    def status_word(self, power: bool) -> int:
+        """SP_STATUS bits (dpm_map.STATUS_*)."""
+        return ((dm.STATUS_PAUSE if self.pause else 0) | (dm.STATUS_STOP if self.stop else 0)
+                | (dm.STATUS_PERMIT if self.permit else 0) | (dm.STATUS_POWER if power else 0)
+                | (dm.STATUS_GUARD if self.guard else 0)
+                | (dm.STATUS_ENC_MISMATCH if self.mismatch else 0)
+                | (dm.STATUS_PAUSE_CHECK if self.pause_check else 0))
+
+    def _publish(self, counts: tuple[int, ...], f: tuple[float, ...], now: int) -> None:
+        hal = self.hal
+        if not hal.dpm_sem_request(dm.SEM_FORCE):
+            self.sem_busy += 1
+            return
+        self.seq = (self.seq + 1) & 0xFFFF
+        t_us = (now // 1000) & 0xFFFF_FFFF
+        ft = [max(-32767, min(32767, round(f[i] / dm.FORCE_SCALE_N))) for i in range(3)]
+        ft += [max(-32767, min(32767, round(f[i] / dm.TORQUE_SCALE_NM))) for i in range(3, 6)]
+        # Seqlock order: trailing copy first, data, leading sequence word last (dpm_map.py).
+        hal.dpm_write(dm.FORCE_SEQ_END, [self.seq])
+        hal.dpm_write(dm.FORCE_T_LO, [t_us & 0xFFFF, t_us >> 16]
+                      + [_w16(c) for c in counts] + [_w16(v) for v in ft])
+        hal.dpm_write(dm.FORCE_SEQ, [self.seq])
+        hal.dpm_sem_release(dm.SEM_FORCE)
+
+    def _watchdog(self, pc_hb: int, now: int) -> None:
+        if pc_hb != self._pc_hb:
+            if self._pc_hb is not None and self.pc_watchdog_expired:
+                self.pc_watchdog_expired = False
+                self.hal.report("pc_watchdog_restored")
+            if self._pc_hb is not None or pc_hb != 0:
+                self._pc_hb_ns = now  # armed once the PC has written a heartbeat
+            self._pc_hb = pc_hb
+            return
+        if (self.cfg.pc_watchdog_ns and self._pc_hb_ns and not self.pc_watchdog_expired
+                and now - self._pc_hb_ns > self.cfg.pc_watchdog_ns):
+            self.pc_watchdog_expired = True
+            self.hal.report("pc_watchdog", silent_ns=now - self._pc_hb_ns)
+            self._emcy(EMCY_PC_WATCHDOG, 0xFF, 0)
+
+    def _update_permit(self, mag: float) -> None:
+        cfg = self.cfg
+        ok = (self._have_sample and mag < cfg.stop_threshold_n
+              and not (self.mismatch and cfg.mismatch_trips_relay)
+              and not (self.pc_watchdog_expired and cfg.pc_watchdog_trips_relay))
+        if ok != self.permit:
+            self.permit = ok
+            self.hal.set_relay_permit(ok)
+            self.hal.report("relay_permit", on=ok)
+
+    def _emcy(self, code: int, axis: int, detail: int) -> None:
+        if self.nmt.emcy_allowed:
+            detail = max(-(1 << 31), min((1 << 31) - 1, detail))
+            self.hal.can_send(cm.EMCY_BASE + self.cfg.node_id,
+                              self._emcy_codec.pack(code, 0x81, axis, detail))
+
+    def _on_sync(self) -> None:
+        hal = self.hal
+        for i in range(5):
+            raw = hal.read_redundant_encoder(i)
+            d = ((raw - self._enc_raw[i] + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+            self._enc_raw[i] = raw
+            self._enc_counts[i] += d
+            self.red_pos[i] = self._enc_counts[i] / self.cfg.redundant_counts_per_unit[i]
+        for n, k in self._silent.items():
+            if k >= 0:
+                self._silent[n] = k + 1
+                if k + 1 > self.cfg.acc_silent_syncs and not self.mismatch:
+                    self._flag_mismatch(0xFF, f"{cm.NODE_NAMES[n]} silent")
+        if not self.nmt.operational:
+            return
+        rp = [round(self.red_pos[i] / cm.KIND_SCALE[cm.AXIS_KIND[cm.AXES[i]]])
+              for i in range(5)]
+        hal.can_send(cm.TPDO_BASE[0] + self.cfg.node_id, self._enc_a.pack(rp[0], rp[1]))
+        hal.can_send(cm.TPDO_BASE[1] + self.cfg.node_id, self._enc_b.pack(rp[2], rp[3]))
+        power = hal.power_sensed()
+        hal.can_send(cm.TPDO_BASE[2] + self.cfg.node_id, self._status_codec.pack(
+            rp[4], self.pause, self.stop, self.permit, power, self.mismatch, self.pause_check,
+            min(0xFFFF, round(self.force_mag_n / 0.01)), self.seq & 0xFF))
+
+    def _cross_check(self, can_id: int, data: bytes) -> None:
+        node = can_id - cm.TPDO_BASE[0]
+        self._silent[node] = 0
+        raw = self._pos_codecs[can_id].unpack(bytes(data))
+        for name, r in zip(_ACC_POS_AXES[can_id], raw, strict=False):
+            i = cm.AXES.index(name)
+            primary = r * cm.KIND_SCALE[cm.AXIS_KIND[name]]
+            diff = primary - self.red_pos[i]
+            if abs(diff) > self.cfg.enc_tolerance[i]:
+                self._bad[i] += 1
+                self._good_all = 0
+                if self._bad[i] >= self.cfg.mismatch_count and not self.mismatch:
+                    self._flag_mismatch(i, name, diff)
+            else:
+                self._bad[i] = 0
+                self._good_all += 1
+        # A latched mismatch clears only with power off and a clean check on every axis, so
+        # the robot cannot be re-powered around a failed encoder.
+        if (self.mismatch and self._good_all >= 5 * self.cfg.mismatch_count
+                and not self.hal.power_sensed()):
+            self.mismatch = False
+            self.hal.report("encoder_mismatch_cleared")
+            self._update_permit(self.force_mag_n)
+
+    def _flag_mismatch(self, axis: int, name: str, diff: float = 0.0) -> None:
+        self.mismatch = True
+        self.hal.report("encoder_mismatch", axis=name, diff=diff)
+        detail = round(diff / cm.KIND_SCALE[cm.AXIS_KIND[name]]) if axis != 0xFF else 0
+        self._emcy(EMCY_ENCODER_MISMATCH, axis, detail)
+        self._update_permit(self.force_mag_n)

@@ -1,0 +1,222 @@
+"""ACC servo on a rigid-inertia fake plant written here (independent of plant/)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from firmware import canmatrix as cm
+from firmware.acc import (
+    EMCY_FOLLOWING_ERROR,
+    FAULT_FOLLOWING,
+    AccChannelConfig,
+    AccConfig,
+    AccFirmware,
+)
+from firmware.canopen import nmt_frame
+
+CPU = 4 * 2000 * 100 / (2 * math.pi)
+T_PC = 18_200_000
+
+
+def wrap32(v: int) -> int:
+    return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+
+
+class Sim:
+    """ACC1 (two rotary joints) on J q'' = Kt V - load, with the PC's SYNC/set-point timing."""
+
+    def __init__(self, q0=(0.0, 0.0), enc_offset=0, J=(3.0, 1.0), kt=(20.0, 10.0),
+                 limit: float = 3.0, cpu: float = CPU) -> None:
+        self.cpu = cpu
+        self.t = 0
+        self.q = list(q0)
+        self.v = [0.0, 0.0]
+        self.volts = [0.0, 0.0]
+        self.amp = [False, False]
+        self.power = True
+        self.blocked = [False, False]
+        self.J, self.kt = J, kt
+        self.enc_offset = enc_offset
+        self.sent: list[tuple[int, int, bytes]] = []
+        self.reports: list[tuple[str, dict]] = []
+        self.dac_writes: list[tuple[int, int]] = []
+        chans = tuple(AccChannelConfig(n, "rot", cpu, kt[i], J[i], limit_min=-limit,
+                                       limit_max=limit, ferr_limit=0.01, v_max=2.0)
+                      for i, n in enumerate(("theta1", "theta2")))
+        self.fw = AccFirmware(AccConfig(1, channels=chans), self)
+
+    # AccHal
+    def now_ns(self) -> int:
+        return self.t
+
+    def can_send(self, can_id: int, data: bytes) -> bool:
+        self.sent.append((self.t, can_id, bytes(data)))
+        return True
+
+    def report(self, kind: str, **d) -> None:
+        self.reports.append((kind, d))
+
+    def probe(self, name: str, value: float) -> None:
+        pass
+
+    def read_encoder(self, ch: int) -> int:
+        return wrap32(round(self.q[ch] * self.cpu) + self.enc_offset)
+
+    def write_dac(self, ch: int, counts: int) -> None:
+        assert -32768 <= counts <= 32767
+        self.volts[ch] = counts * 10.0 / 32767
+        self.dac_writes.append((ch, counts))
+
+    def set_amp_enable(self, ch: int, on: bool) -> None:
+        self.amp[ch] = on
+
+    def power_ok(self) -> bool:
+        return self.power
+
+    # driving
+    def frame(self, name: str, *raw: int) -> None:
+        m = cm.message(name)
+        self.fw.on_frame(m.frame_id, m.codec.pack(*raw))
+
+    def boot(self) -> None:
+        self.fw.on_reset()
+        self.fw.on_frame(0, nmt_frame(cm.NMT_START, 0))
+        self.frame("ACC1_CONTROL", 1, 1, 0, 1)
+
+    def run(self, until_ns: int, setpoint=None, dt_ns: int = 100_000) -> list[tuple]:
+        """Advance; setpoint(t_s) -> (q0, q1) is the PC's plan, sent for the next SYNC."""
+        log = []
+        while self.t < until_ns:
+            self.t += dt_ns
+            for i in range(2):
+                if self.blocked[i]:
+                    self.v[i] = 0.0
+                    continue
+                u = self.kt[i] * self.volts[i] if (self.amp[i] and self.power) else 0.0
+                self.v[i] += u / self.J[i] * dt_ns * 1e-9
+                self.q[i] += self.v[i] * dt_ns * 1e-9
+            if (self.t - 300_000) % 1_000_000 == 0:  # servo tick, phase 0.3 ms
+                self.fw.on_tick()
+            if self.t % T_PC == 0:
+                self.fw.on_frame(cm.SYNC_ID, bytes([1]))
+                log.append((self.t, tuple(self.q)))
+            if setpoint is not None and self.t % T_PC == 1_500_000:
+                k = self.t // T_PC
+                q0, q1 = setpoint((k + 1) * T_PC * 1e-9)
+                self.frame("ACC1_SETPOINT", round(q0 / 1e-6), round(q1 / 1e-6))
+        return log
+
+
+def test_tracks_ramp() -> None:
+    sim = Sim()
+    sim.boot()
+
+    def ramp(t: float) -> tuple[float, float]:
+        return (max(0.0, t - 0.2) * 0.3, -max(0.0, t - 0.2) * 0.2)
+
+    log = sim.run(2_000_000_000, ramp)
+    errs = [abs(q[0] - ramp(t * 1e-9)[0]) + abs(q[1] - ramp(t * 1e-9)[1])
+            for t, q in log if t > 600_000_000]
+    assert max(errs) < 2e-4  # rad, i.e. < 0.1 mm at 0.5 m radius
+    assert sim.fw.ch[0].faults == 0
+
+
+def test_interpolation_reaches_setpoint_at_next_sync() -> None:
+    sim = Sim()
+    sim.boot()
+    sim.run(T_PC * 3)
+    sim.run(T_PC * 4)
+    t_sync = sim.fw.t_sync_ns
+    sim.t = t_sync + 1_500_000
+    sim.frame("ACC1_SETPOINT", 10_000, -5_000)  # 10 mrad, -5 mrad for the next SYNC
+    c0, c1 = sim.fw.ch
+    p_start = sim.fw._ref(c0, sim.t)[0]
+    for frac in (0.0, 0.5, 1.0):
+        t = round(sim.t + frac * (t_sync + T_PC - sim.t))
+        expected = p_start + frac * (0.010 - p_start)
+        assert sim.fw._ref(c0, t)[0] == pytest.approx(expected, abs=1e-12)
+    assert sim.fw._ref(c1, t_sync + T_PC)[0] == pytest.approx(-0.005, abs=1e-12)
+    # late next set-point: keeps the slope for extrapolate_max_ns, then holds
+    late = t_sync + T_PC + sim.fw.cfg.extrapolate_max_ns
+    assert sim.fw._ref(c0, late + 5_000_000) == (sim.fw._ref(c0, late)[0], 0.0)
+
+
+def test_first_enable_starts_from_current_position() -> None:
+    sim = Sim(q0=(0.5, -0.7))
+    sim.fw.on_reset()
+    sim.fw.on_frame(0, nmt_frame(cm.NMT_START, 0))
+    sim.run(5_000_000)
+    sim.frame("ACC1_CONTROL", 1, 1, 0, 1)
+    sim.run(200_000_000)
+    assert sim.q[0] == pytest.approx(0.5, abs=1e-5)
+    assert sim.q[1] == pytest.approx(-0.7, abs=1e-5)
+    assert all(abs(c) < 500 for _, c in sim.dac_writes)
+
+
+def test_following_error_latches_and_emcy_once() -> None:
+    sim = Sim()
+    sim.boot()
+    sim.blocked[0] = True
+    log = sim.run(1_000_000_000, lambda t: (t * 0.3, 0.0))
+    assert log
+    c0 = sim.fw.ch[0]
+    assert c0.faults & FAULT_FOLLOWING and not c0.active
+    assert sim.amp[0] is False and sim.volts[0] == 0.0
+    emcy = [d for _, i, d in sim.sent if i == 0x81]
+    assert len(emcy) == 1
+    code, _reg, axis, detail = cm.message("ACC1_EMCY").codec.unpack(emcy[0])
+    assert (code, axis) == (EMCY_FOLLOWING_ERROR, 0) and detail * 1e-6 > 0.01
+    # status PDO shows it; the other channel keeps running
+    st = [d for _, i, d in sim.sent if i == 0x281][-1]
+    vals = cm.message("ACC1_STATUS").codec.unpack(st)
+    assert vals[0] == 0 and vals[1] == 1 and vals[4] == 1
+    # fault reset (rising edge) clears it and sends the EMCY "no error"
+    sim.blocked[0] = False
+    sim.frame("ACC1_CONTROL", 1, 1, 1, 2)
+    assert c0.faults == 0
+    last = [d for _, i, d in sim.sent if i == 0x81][-1]
+    assert cm.message("ACC1_EMCY").codec.unpack(last)[0] == 0
+
+
+def test_no_torque_without_power_and_no_windup() -> None:
+    sim = Sim()
+    sim.boot()
+    sim.run(100_000_000)
+    sim.power = False
+    sim.q[0] = 0.05  # axis moved while unpowered (pushed by hand)
+    n = len(sim.dac_writes)
+    sim.run(300_000_000, lambda t: (0.0, 0.0))
+    assert all(c == 0 for _, c in sim.dac_writes[n:])
+    assert sim.amp == [False, False]
+    assert sim.fw.ch[0].integ == 0.0
+    sim.power = True
+    sim.run(301_000_000)
+    # restarts from where the axis is: no jump back to the old set-point
+    assert sim.fw._ref(sim.fw.ch[0], sim.t)[0] == pytest.approx(0.05, abs=1e-5)
+    assert sim.fw.ch[0].faults == 0
+
+
+def test_encoder_wrap() -> None:
+    # 2**31 counts per rad: the signed 32-bit counter wraps at q = 1 rad.
+    sim = Sim(q0=(0.99, 0.0), cpu=2.0**31)
+    sim.boot()
+    sim.run(1_000_000_000, lambda t: (0.99 + max(0.0, t - 0.1) * 0.05, 0.0))
+    assert sim.q[0] > 1.02 and sim.read_encoder(0) < 0  # the counter wrapped
+    assert sim.fw.ch[0].faults == 0
+    assert sim.fw.ch[0].pos == pytest.approx(sim.q[0], abs=1e-4)
+
+
+def test_pdos_only_when_operational() -> None:
+    sim = Sim()
+    sim.fw.on_reset()
+    sim.fw.on_frame(cm.SYNC_ID, b"\x01")
+    assert [i for _, i, _ in sim.sent] == [0x701]
+    sim.fw.on_frame(0, nmt_frame(cm.NMT_START, 1))
+    sim.q = [0.25, -0.125]
+    sim.fw.on_frame(cm.SYNC_ID, b"\x02")
+    ids = [i for _, i, _ in sim.sent]
+    assert ids[-2:] == [0x181, 0x281]
+    pos = cm.message("ACC1_POSITION").codec.unpack(sim.sent[-2][2])
+    assert pos == pytest.approx((250_000, -125_000), abs=10)  # one count is 7.9 urad
