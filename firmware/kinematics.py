@@ -30,8 +30,8 @@ class IkError(ValueError):
 class KinematicParams:
     """Nominal geometry: link lengths, tool offset in the flange frame from W, elbow branch."""
 
-    l1_m: float = 0.35
-    l2_m: float = 0.25
+    l1_m: float = 0.425
+    l2_m: float = 0.375
     tool_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.25)
     elbow: int = 1  # +1: theta2 > 0, -1: theta2 < 0
 

@@ -49,7 +49,7 @@ class SafetyConfig:
     node_id: int = cm.NODE_SP
     ad_bits: int = 12
     ad_range_v: float = 10.0  # bipolar: +-ad_range_v
-    force_gain: tuple[float, ...] = (20.0, 20.0, 20.0, 1.0, 1.0, 1.0)
+    force_gain: tuple[float, ...] = (20.0, 20.0, 20.0, 2.0, 2.0, 2.0)  # plant: 0.05 V/N, 0.5 V/N m
     force_offset_v: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     stop_threshold_n: float = 20.0 * LBF_N
     pause_threshold_default_n: float = 10.0 * LBF_N

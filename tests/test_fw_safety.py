@@ -91,11 +91,11 @@ def test_force_block_published_with_seq_time_and_scaling() -> None:
         assert m[dm.FORCE_T_LO] | m[dm.FORCE_T_HI] << 16 == hal.t // 1000
         assert [s16(v) for v in m[dm.FORCE_RAW:dm.FORCE_RAW + 6]] == [100, -200, 300, 1000,
                                                                          -1000, 5]
-        # independent scaling: counts * 10/2048 V * 20 N/V, moments * 1 N m/V
+        # independent scaling: counts * 10/2048 V * 20 N/V, moments * 2 N m/V
         exp = [100 * LSB_V * 20, -200 * LSB_V * 20, 300 * LSB_V * 20]
         got = [s16(v) * dm.FORCE_SCALE_N for v in m[dm.FORCE_FT:dm.FORCE_FT + 3]]
         assert got == pytest.approx(exp, abs=0.006)
-        assert s16(m[dm.FORCE_FT + 3]) * dm.TORQUE_SCALE_NM == pytest.approx(1000 * LSB_V,
+        assert s16(m[dm.FORCE_FT + 3]) * dm.TORQUE_SCALE_NM == pytest.approx(2000 * LSB_V,
                                                                              abs=6e-4)
         assert m[dm.SP_HEARTBEAT] == k
     assert m[dm.SP_STOP_THRESHOLD] * 0.01 == pytest.approx(CFG.stop_threshold_n, abs=0.01)
