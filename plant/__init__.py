@@ -1,1 +1,10 @@
-"""The physical world: robot mechanics, sensor physics and the contact environment (no SimPy)."""
+"""The physical world: robot mechanics, sensor physics and the contact environment (no SimPy).
+
+Public API: `Plant(cfg, rng)` with `advance_to(t_ns)`, amplifier inputs, encoders, the force
+sensor's analog outputs and `truth()`; `PlantConfig` (frozen, every default).  See docs/plant.md.
+"""
+
+from plant.config import JointSpec, PlantConfig
+from plant.plant import ContactInfo, Plant, Truth
+
+__all__ = ["ContactInfo", "JointSpec", "Plant", "PlantConfig", "Truth"]

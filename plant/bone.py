@@ -1,0 +1,143 @@
+"""Bone: an occupancy voxel grid with a hardness field, cut by the spinning burr.
+
+The femur phantom is a block with a cortical shell (hardness 1) around a cancellous core
+(hardness 0.25 by default).  Cutting is modelled as a dashpot between the burr and the material
+(what machining models call a specific cutting force proportional to the feed rate): with the
+spindle at speed the burr advances through bone at v = F / (c * H_eff), where H_eff is the
+hardness-weighted fraction of the burr's volume that is occupied; with the spindle stopped it
+barely creeps (c_stall).  The plant integrates that dashpot in series with the compliant tool
+implicitly, so hard bone never forces a small step.
+
+Material removal clears the voxels whose centres lie inside the burr sphere; every removal
+position is recorded (the swept-sphere record), from which `overcut_m` computes how far the cut
+went outside a planned cavity exactly (sphere sweep against the cavity's signed distance).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from plant.config import FemurBlockSpec
+
+
+def _sphere_samples(n_per_axis: int = 5) -> list[tuple[float, float, float]]:
+    """Unit-sphere lattice used to estimate how much of the burr is inside material."""
+    pts = []
+    for i in range(n_per_axis):
+        for j in range(n_per_axis):
+            for k in range(n_per_axis):
+                p = [(2.0 * (c + 0.5) / n_per_axis - 1.0) for c in (i, j, k)]
+                if p[0] ** 2 + p[1] ** 2 + p[2] ** 2 <= 1.0:
+                    pts.append((p[0], p[1], p[2]))
+    return pts
+
+
+class Bone:
+    """Voxel bone block with cortical shell and cancellous core."""
+
+    def __init__(self, spec: FemurBlockSpec) -> None:
+        self.spec = spec
+        self.lo = np.array(spec.bone_min_m, dtype=float)
+        self.hi = np.array(spec.bone_max_m, dtype=float)
+        self.voxel = spec.voxel_m
+        shape = np.maximum(np.round((self.hi - self.lo) / self.voxel).astype(int), 1)
+        self.shape = tuple(int(s) for s in shape)
+        # Hardness per voxel; 0 = empty (removed).  float32 keeps the grid ~8 MB at 0.5 mm.
+        idx = [np.arange(n) for n in self.shape]
+        cx, cy, cz = np.meshgrid(*idx, indexing="ij", sparse=True)
+        centres = [self.lo[a] + (g + 0.5) * self.voxel for a, g in enumerate((cx, cy, cz))]
+        dx = np.minimum(centres[0] - self.lo[0], self.hi[0] - centres[0])
+        dy = np.minimum(centres[1] - self.lo[1], self.hi[1] - centres[1])
+        dz = np.minimum(centres[2] - self.lo[2], self.hi[2] - centres[2])
+        depth = np.minimum(np.minimum(dx, dy), dz)   # distance to the block's surface
+        self.hardness = np.where(depth < spec.cortical_thickness_m, spec.cortical_hardness,
+                                 spec.cancellous_hardness).astype(np.float32)
+        self.hardness = np.broadcast_to(self.hardness, self.shape).copy()
+        self.initial_volume_m3 = float(np.count_nonzero(self.hardness)) * self.voxel ** 3
+        self.hardness_scale = 1.0     # "hard bone" plant event multiplies the field
+        self.swept: list[tuple[float, float, float, float]] = []  # (x, y, z, radius)
+        self.bbox = (*spec.bone_min_m, *spec.bone_max_m)
+        self._samples = _sphere_samples()
+        # Unit directions (lattice points pushed to the sphere) for shell sampling.
+        self.directions = [(x / n, y / n, z / n) for x, y, z in self._samples
+                           if (n := math.sqrt(x * x + y * y + z * z)) > 0.3]
+
+    def _index(self, x: float, y: float, z: float) -> tuple[int, int, int] | None:
+        i = int((x - self.lo[0]) / self.voxel)
+        j = int((y - self.lo[1]) / self.voxel)
+        k = int((z - self.lo[2]) / self.voxel)
+        if x < self.lo[0] or y < self.lo[1] or z < self.lo[2]:
+            return None
+        if i >= self.shape[0] or j >= self.shape[1] or k >= self.shape[2]:
+            return None
+        return i, j, k
+
+    def hardness_at(self, x: float, y: float, z: float) -> float:
+        """Relative hardness at a point (0 outside or where removed)."""
+        ijk = self._index(x, y, z)
+        return 0.0 if ijk is None else float(self.hardness[ijk]) * self.hardness_scale
+
+    def engagement(self, x: float, y: float, z: float, r: float) -> float:
+        """Hardness-weighted fraction of the sphere (centre, radius) that is inside bone."""
+        lo, hi = self.bbox[:3], self.bbox[3:]
+        if (x + r < lo[0] or x - r > hi[0] or y + r < lo[1] or y - r > hi[1]
+                or z + r < lo[2] or z - r > hi[2]):
+            return 0.0
+        total = 0.0
+        for sx, sy, sz in self._samples:
+            total += self.hardness_at(x + r * sx, y + r * sy, z + r * sz)
+        return total / len(self._samples)
+
+    def remove_sphere(self, x: float, y: float, z: float, r: float) -> float:
+        """Clear the voxels whose centres are inside the sphere; returns removed volume m^3."""
+        self.swept.append((x, y, z, r))
+        i0 = max(int((x - r - self.lo[0]) / self.voxel), 0)
+        j0 = max(int((y - r - self.lo[1]) / self.voxel), 0)
+        k0 = max(int((z - r - self.lo[2]) / self.voxel), 0)
+        i1 = min(int((x + r - self.lo[0]) / self.voxel) + 1, self.shape[0])
+        j1 = min(int((y + r - self.lo[1]) / self.voxel) + 1, self.shape[1])
+        k1 = min(int((z + r - self.lo[2]) / self.voxel) + 1, self.shape[2])
+        if i0 >= i1 or j0 >= j1 or k0 >= k1:
+            return 0.0
+        ci = self.lo[0] + (np.arange(i0, i1) + 0.5) * self.voxel - x
+        cj = self.lo[1] + (np.arange(j0, j1) + 0.5) * self.voxel - y
+        ck = self.lo[2] + (np.arange(k0, k1) + 0.5) * self.voxel - z
+        mask = (ci[:, None, None] ** 2 + cj[None, :, None] ** 2 + ck[None, None, :] ** 2) <= r * r
+        block = self.hardness[i0:i1, j0:j1, k0:k1]
+        n = int(np.count_nonzero(block[mask]))
+        block[mask] = 0.0
+        return n * self.voxel ** 3
+
+    @property
+    def removed_volume_m3(self) -> float:
+        """Volume cut so far (voxel count times voxel volume)."""
+        return self.initial_volume_m3 - float(np.count_nonzero(self.hardness)) * self.voxel ** 3
+
+
+def box_cavity_sdf(lo_m: tuple[float, float, float],
+                   hi_m: tuple[float, float, float]) -> Callable[[float, float, float], float]:
+    """Signed distance (m, negative inside) of an axis-aligned box cavity."""
+
+    def sdf(x: float, y: float, z: float) -> float:
+        q = [max(lo_m[a] - p, p - hi_m[a]) for a, p in enumerate((x, y, z))]
+        outside = math.sqrt(sum(max(c, 0.0) ** 2 for c in q))
+        return outside + min(max(q), 0.0)
+
+    return sdf
+
+
+def overcut_m(swept: list[tuple[float, float, float, float]],
+              cavity_sdf: Callable[[float, float, float], float]) -> float:
+    """How far (m) the swept burr spheres reached outside the planned cavity (0 if inside).
+
+    For a sphere of radius r at c, the farthest point outside a cavity is sdf(c) + r when the
+    cavity's surface is locally flat, which is exact for boxes away from edges and conservative
+    at their edges.
+    """
+    worst = 0.0
+    for x, y, z, r in swept:
+        worst = max(worst, cavity_sdf(x, y, z) + r)
+    return worst

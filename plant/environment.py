@@ -1,0 +1,102 @@
+"""The work cell: named contact primitives, the femur block with its pins and bone.
+
+Primitives can be added and removed at run time (an obstacle appears).  Queries go through
+`candidates`, a bounding-box filter, so the cost of a step in free space is a few comparisons
+per primitive.
+"""
+
+from __future__ import annotations
+
+from plant.bone import Bone
+from plant.config import PlantConfig
+from plant.contact import Box, Cylinder, Material, Pin, Plane, Primitive
+
+# Margin (m) added around bounding boxes: covers the tool's elastic deflection in one step.
+BBOX_MARGIN_M = 0.005
+
+
+class Environment:
+    """Named primitives plus the bone.  `probe_only` primitives are ignored by the cutter
+    (the intact bone's box, which the burr replaces by the voxel cutting model)."""
+
+    def __init__(self) -> None:
+        self.primitives: dict[str, Primitive] = {}
+        self.probe_only: set[str] = set()
+        self.bone: Bone | None = None
+        self.pins: list[Pin] = []
+        self._list: list[tuple[float, float, float, float, float, float, Primitive, bool]] = []
+        self._planes: list[tuple[float, float, float, float, Primitive, bool]] = []
+
+    def add(self, prim: Primitive, probe_only: bool = False) -> None:
+        """Add (or replace) a primitive by its name."""
+        self.primitives[prim.name] = prim
+        if probe_only:
+            self.probe_only.add(prim.name)
+        else:
+            self.probe_only.discard(prim.name)
+        self._rebuild()
+
+    def remove(self, name: str) -> None:
+        """Remove a primitive (no error if absent: removing an obstacle twice is harmless)."""
+        self.primitives.pop(name, None)
+        self.probe_only.discard(name)
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        m = BBOX_MARGIN_M
+        # Planes have unbounded boxes: test their distance instead.
+        self._planes = [(p.nx, p.ny, p.nz, p.d + m, p, n in self.probe_only)
+                        for n, p in self.primitives.items() if isinstance(p, Plane)]
+        self._list = [(p.bbox[0] - m, p.bbox[1] - m, p.bbox[2] - m,
+                       p.bbox[3] + m, p.bbox[4] + m, p.bbox[5] + m, p, n in self.probe_only)
+                      for n, p in self.primitives.items() if not isinstance(p, Plane)]
+
+    def candidates(self, x: float, y: float, z: float, r: float,
+                   cutter: bool) -> list[Primitive]:
+        """Primitives whose (inflated) bounding box contains the sphere."""
+        out = []
+        for nx, ny, nz, d, p, probe_only in self._planes:
+            if nx * x + ny * y + nz * z - r < d and not (cutter and probe_only):
+                out.append(p)
+        for x0, y0, z0, x1, y1, z1, p, probe_only in self._list:
+            if (x + r < x0 or x - r > x1 or y + r < y0 or y - r > y1
+                    or z + r < z0 or z - r > z1):
+                continue
+            if cutter and probe_only:
+                continue
+            out.append(p)
+        return out
+
+
+def retractor(name: str = "retractor", centre_m: tuple[float, float, float] = (0.56, 0.0, 0.13),
+              half_size_m: tuple[float, float, float] = (0.03, 0.002, 0.02)) -> Box:
+    """A soft-tissue retractor blade: a thin steel plate held by soft tissue (soft contact)."""
+    lo = tuple(c - h for c, h in zip(centre_m, half_size_m, strict=True))
+    hi = tuple(c + h for c, h in zip(centre_m, half_size_m, strict=True))
+    return Box(name, lo, hi, Material(stiffness_n_per_m=2.0e4, tangential_n_per_m=1.0e4,
+                                      friction=0.3, damping_s_per_m=10.0))
+
+
+def build_default(cfg: PlantConfig) -> Environment:
+    """Table, femur holder, bone block (probe contact + voxel bone), three pins, post."""
+    env = Environment()
+    c = cfg.contact
+    std = Material(c.stiffness_n_per_m, c.stiffness_n_per_m * c.tangential_ratio,
+                   c.friction, c.damping_s_per_m)
+    pin_mat = Material(c.pin_stiffness_n_per_m, c.pin_stiffness_n_per_m * c.tangential_ratio,
+                       c.pin_friction, c.damping_s_per_m)
+    f = cfg.femur
+    env.add(Plane("table", (0.0, 0.0, cfg.geometry.table_height_m), (0.0, 0.0, 1.0), std))
+    env.add(Box("holder", f.holder_min_m, f.holder_max_m, std))
+    env.add(Box("bone_surface", f.bone_min_m, f.bone_max_m, std), probe_only=True)
+    env.bone = Bone(f)
+    top = f.bone_max_m[2] + f.pin_protrusion_m
+    for i, xy in enumerate(f.pins_xy_m):
+        pin = Pin(f"pin{i + 1}", xy, top, f.pin_radius_m, f.pin_length_m, f.socket_radius_m,
+                  f.socket_half_angle_rad, pin_mat)
+        env.pins.append(pin)
+        env.add(pin)
+    p = cfg.post
+    env.add(Cylinder("post", p.centre_xy_m, cfg.geometry.table_height_m, p.radius_m,
+                     p.height_m, Material(2.0e6, 1.0e6, c.friction, c.damping_s_per_m)))
+    return env

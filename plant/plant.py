@@ -1,0 +1,723 @@
+"""The plant: 5-axis SCARA with compliant joints, force sensor, tools and contact environment.
+
+Integration scheme (why it is fast and does not need a small step):
+
+* The tool and sensor are light, so they are solved quasi-statically every step: the tool point
+  sits where the end-effector's elastic force balances the contact forces (a few Newton
+  iterations on a 3x3 system, exact in one iteration for flat contacts).  The arm therefore sees
+  at most the series stiffness of the end-effector and the surface, however stiff the surface.
+* The arm (motor shafts and output shafts joined by the joint compliance) is integrated with the
+  semi-implicit (symplectic) Euler method at steps of at most `max_step_s`.  Viscous and Coulomb
+  friction on the motor side are implicit (exact stick, no regularisation creep), so friction
+  and brakes never limit the step either.
+* Cutting is a dashpot in series with the tool compliance, integrated implicitly (3x3 solve).
+
+Every hot path is plain Python floats: on 5-vectors numpy's call overhead exceeds the work.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from plant import kinematics
+from plant.config import PITCH, SPINDLE, PlantConfig, Z
+from plant.contact import Primitive
+from plant.environment import Environment, build_default
+from plant.sensors import rotation_xyz, tool_compliance_flange
+
+_TWO_PI = 2.0 * math.pi
+_CUT_UPDATE_M = 5.0e-5     # re-evaluate burr engagement after this much burr travel
+_CUT_LOOKAHEAD_M = 5.0e-4  # engagement is sampled on a shell this far outside the burr
+
+
+def _solve3(a00: float, a01: float, a02: float, a10: float, a11: float, a12: float,
+            a20: float, a21: float, a22: float, b0: float, b1: float,
+            b2: float) -> tuple[float, float, float]:
+    """Solve a 3x3 linear system by Cramer's rule (scalars: cheaper than numpy here)."""
+    m0 = a11 * a22 - a12 * a21
+    m1 = a10 * a22 - a12 * a20
+    m2 = a10 * a21 - a11 * a20
+    inv = 1.0 / (a00 * m0 - a01 * m1 + a02 * m2)
+    x0 = (b0 * m0 - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a21 - a11 * b2)) * inv
+    x1 = (a00 * (b1 * a22 - a12 * b2) - b0 * m1 + a02 * (a10 * b2 - b1 * a20)) * inv
+    x2 = (a00 * (a11 * b2 - b1 * a21) - a01 * (a10 * b2 - b1 * a20) + b0 * m2) * inv
+    return x0, x1, x2
+
+
+@dataclass(frozen=True)
+class ContactInfo:
+    """One active contact: which surface, how deep, the force it puts on the tool."""
+
+    key: str
+    penetration_m: float
+    normal: tuple[float, float, float]
+    point_m: tuple[float, float, float]
+    force_n: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth for oracles and probes (never for firmware)."""
+
+    t_s: float
+    q: tuple[float, ...]                  # output-shaft positions (rad, m)
+    qd: tuple[float, ...]
+    motor_q: tuple[float, ...]            # motor positions, output units (q + joint deflection)
+    motor_qd: tuple[float, ...]
+    motor_angle_rad: tuple[float, ...]    # on the motor shafts
+    motor_torque: tuple[float, ...]       # amplifier output, output-referred (N m, N)
+    tip_m: tuple[float, float, float]     # true tool point (sphere centre), base frame
+    tip_rigid_m: tuple[float, float, float]  # where it would be without end-effector deflection
+    yaw_rad: float
+    pitch_rad: float
+    rotation: tuple[tuple[float, float, float], ...]
+    tool: str
+    contact_force_n: tuple[float, float, float]  # environment on the tool (contacts + cutting)
+    hand_force_n: tuple[float, float, float]
+    rig_force_n: tuple[float, float, float]
+    contacts: tuple[ContactInfo, ...]
+    pin_sockets_m: tuple[tuple[float, float, float], ...]  # mouth centre of each hex socket
+    pin_seats_m: tuple[tuple[float, float, float], ...]    # seated ball-probe centre per pin
+    removed_volume_m3: float
+    spindle_rpm: float
+    power: bool
+    brakes: tuple[bool, ...]
+
+
+class Plant:
+    """Continuous-time physics with `advance_to(t_ns)`; inputs are zero-order held."""
+
+    def __init__(self, cfg: PlantConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.rng = rng
+        e = cfg.errors
+        self._l1 = cfg.geometry.l1_m + e.l1_m          # true geometry
+        self._l2 = cfg.geometry.l2_m + e.l2_m
+        self._joint_offset = tuple(e.joint_offsets)
+        self._r_mount = rotation_xyz(*e.sensor_rotation_rad)
+        self._mount_identity = not any(e.sensor_rotation_rad)
+        sc = cfg.sensor
+        self._s_gain = np.asarray(sc.volts_per_unit, dtype=float)
+        self._s_off = np.asarray(sc.offset_v, dtype=float)
+        self._s_noise = np.asarray(sc.noise_std_v, dtype=float)
+        self._s_sat = sc.saturation_v
+        js = cfg.joints
+        self._k = [j.stiffness for j in js]
+        self._c = [j.damping for j in js]
+        self._bm = [j.reflected_motor_inertia for j in js]
+        self._visc = [j.viscous_friction for j in js]
+        self._coul = [j.coulomb_friction for j in js]
+        self._brake = [j.brake_holding for j in js]
+        self._lo = [j.lower_limit for j in js]
+        self._hi = [j.upper_limit for j in js]
+        self._kstop = [j.stop_stiffness or j.stiffness for j in js]
+        self._cstop = [5.0 * j.damping for j in js]
+        self._mcpu = [j.motor_counts_per_unit for j in js]
+        self._ocpu = [j.output_counts_per_unit for j in js]
+        self._trans = [j.transmission for j in js]
+        lk = cfg.links
+        g = cfg.gravity_mps2
+        self._m_z = js[Z].output_inertia
+        self._w_z = js[Z].gravity_mass_kg * g
+        self._j_roll = js[3].output_inertia
+        self._j_pitch = js[PITCH].output_inertia
+        self._w_pitch = lk.pitch_gravity_moment_kgm * g
+        # SCARA inertia constants: M11 = a + 2 b c2, M12 = d + b c2, M22 = d; h = b s2
+        self._ia = (lk.i1_kgm2 + lk.m1_kg * lk.lc1_m ** 2 + lk.i2_kgm2 + lk.m2_kg * lk.lc2_m ** 2
+                    + lk.m2_kg * self._l1 ** 2)
+        self._ib = lk.m2_kg * self._l1 * lk.lc2_m
+        self._id = lk.i2_kgm2 + lk.m2_kg * lk.lc2_m ** 2
+        # inputs
+        self._volts = [0.0] * 6
+        self._enable = [False] * 6
+        self._power = False
+        self._amp = [0.0] * 5
+        self._fcap = [0.0] * 5
+        # environment and tool
+        self.env: Environment = build_default(cfg) if cfg.with_environment else Environment()
+        self._tool_name = ""
+        self.select_tool(cfg.initial_tool)
+        # external inputs acting at the tool point
+        self._hand_on = False
+        self._hand_target = (0.0, 0.0, 0.0)
+        self._hand_k = cfg.hand.stiffness_n_per_m
+        self._hand_c = cfg.hand.damping_n_s_per_m
+        self._hand_max = cfg.hand.max_force_n
+        self._rig = (0.0, 0.0, 0.0)
+        # spindle
+        self._rpm = 0.0
+        self._removed_m3 = 0.0
+        self._t_ns = 0
+        self.reset_state(cfg.initial_q)
+        self._update_all_amps()
+
+    # ------------------------------------------------------------------ state / tools
+    def reset_state(self, q: tuple[float, ...] | list[float]) -> None:
+        """Place the arm at rest at q, joints pre-loaded against gravity (static equilibrium)."""
+        self._q = [float(x) for x in q]
+        self._v = [0.0] * 5
+        self._xm = list(self._q)
+        # The joint springs carry the static loads: Z its weight, pitch the tool's pendulum.
+        self._xm[Z] += self._w_z / self._k[Z]
+        self._xm[PITCH] += self._w_pitch * math.sin(self._q[PITCH]) / self._k[PITCH]
+        self._vm = [0.0] * 5
+        self._delta = (0.0, 0.0, 0.0)
+        self._anchors: dict[str, tuple[float, float, float]] = {}
+        self._contacts: list[ContactInfo] = []
+        self._fenv = (0.0, 0.0, 0.0)      # contacts + cutting, on the tool
+        self._ftot = (0.0, 0.0, 0.0)      # everything through the sensor (+ hand, rig)
+        self._fhand = (0.0, 0.0, 0.0)
+        self._cut_node: tuple[float, float, float] | None = None
+        self._cut_c = 0.0
+        self._cut_eval_at = (1e9, 1e9, 1e9)
+        self._cut_removed_at = (1e9, 1e9, 1e9)
+        self._rcache_key = (1e9, 1e9)
+        self._geom()
+
+    def select_tool(self, name: str) -> None:
+        """Mount a tool (ball_probe, cutter): sets the tool transform and its compliance."""
+        tool = self.cfg.tool(name)
+        self._tool = tool
+        self._tool_name = name
+        eo = self.cfg.errors.tool_offset_m
+        self._toff = tuple(a + b for a, b in zip(tool.offset_m, eo, strict=True))
+        self._radius = tool.radius_m
+        self._cflange = tool_compliance_flange(tool, self.cfg.sensor,
+                                               self.cfg.geometry.sensor_offset_m, self._toff)
+        self._rcache_key = (1e9, 1e9)
+        self._anchors = {}
+        self._delta = (0.0, 0.0, 0.0)
+        self._cut_node = None
+        if hasattr(self, "_q"):
+            self._geom()
+
+    @property
+    def tool(self) -> str:
+        """Name of the mounted tool."""
+        return self._tool_name
+
+    # ------------------------------------------------------------------ inputs
+    def set_amp_input(self, axis: int, volts: float) -> None:
+        """Amplifier command of axis 0..4 (current mode) or 5 (spindle, velocity mode)."""
+        self._volts[axis] = max(-10.0, min(10.0, float(volts)))
+        self._update_amp(axis)
+
+    def set_amp_enable(self, axis: int, on: bool) -> None:
+        """Amplifier enable line; a disabled amplifier gives no current (and sets the brake)."""
+        self._enable[axis] = bool(on)
+        self._update_amp(axis)
+
+    def set_power(self, on: bool) -> None:
+        """Motor power rail (after the relay contacts)."""
+        self._power = bool(on)
+        self._update_all_amps()
+
+    def power_rail(self) -> bool:
+        """Is the amplifier power rail live."""
+        return self._power
+
+    def _update_all_amps(self) -> None:
+        for axis in range(6):
+            self._update_amp(axis)
+
+    def _update_amp(self, axis: int) -> None:
+        if axis == SPINDLE:
+            return
+        j = self.cfg.joints[axis]
+        live = self._power and self._enable[axis]
+        if live:
+            amps = max(-j.current_limit_a, min(j.current_limit_a,
+                                               j.amps_per_volt * self._volts[axis]))
+            self._amp[axis] = amps * j.torque_constant_nm_per_a / j.transmission
+        else:
+            self._amp[axis] = 0.0
+        # Fail-safe brake: released only while the axis is powered and enabled.
+        self._fcap[axis] = self._coul[axis] + (0.0 if live else self._brake[axis])
+
+    def set_hand(self, on: bool, target_m: tuple[float, float, float] | None = None,
+                 stiffness_n_per_m: float | None = None,
+                 damping_n_s_per_m: float | None = None) -> None:
+        """Surgeon's hand: a spring-damper pulling the tool point towards target."""
+        self._hand_on = bool(on)
+        if target_m is not None:
+            self._hand_target = tuple(float(c) for c in target_m)  # type: ignore[assignment]
+        if stiffness_n_per_m is not None:
+            self._hand_k = float(stiffness_n_per_m)
+        if damping_n_s_per_m is not None:
+            self._hand_c = float(damping_n_s_per_m)
+
+    def set_tool_force(self, force_n: tuple[float, float, float]) -> None:
+        """Test rig: a constant force (base frame) on the tool point, e.g. a hung weight."""
+        self._rig = tuple(float(c) for c in force_n)  # type: ignore[assignment]
+
+    def add_primitive(self, prim: Primitive, probe_only: bool = False) -> None:
+        """An obstacle appears (or any primitive is added/replaced by name)."""
+        self.env.add(prim, probe_only)
+
+    def remove_primitive(self, name: str) -> None:
+        """An obstacle is taken away."""
+        self.env.remove(name)
+        self._anchors = {k: v for k, v in self._anchors.items() if not k.startswith(name)}
+
+    def set_bone_hardness_scale(self, scale: float) -> None:
+        """Plant event "hard bone": multiply the bone's hardness field."""
+        if self.env.bone is not None:
+            self.env.bone.hardness_scale = float(scale)
+
+    # ------------------------------------------------------------------ time
+    @property
+    def t_ns(self) -> int:
+        """The plant's current time."""
+        return self._t_ns
+
+    def advance_to(self, t_ns: int) -> None:
+        """Integrate from the current time to t_ns (no-op if equal; error if in the past)."""
+        dt_ns = t_ns - self._t_ns
+        if dt_ns <= 0:
+            if dt_ns < 0:
+                raise ValueError(f"advance_to({t_ns}) is before the plant time {self._t_ns}")
+            return
+        dt = dt_ns * 1e-9
+        n = math.ceil(dt / self.cfg.max_step_s - 1e-9)
+        h = dt / n
+        for _ in range(n):
+            self._step(h)
+        self._t_ns = t_ns
+
+    # ------------------------------------------------------------------ sensors
+    def motor_encoder_counts(self, axis: int) -> int:
+        """Primary encoder (motor shaft), quantised to whole quadrature counts."""
+        return math.floor((self._xm[axis] + self._joint_offset[axis]) * self._mcpu[axis])
+
+    def output_encoder_counts(self, axis: int) -> int:
+        """Redundant encoder (output shaft), quantised to whole quadrature counts."""
+        return math.floor((self._q[axis] + self._joint_offset[axis]) * self._ocpu[axis])
+
+    def sensor_wrench(self) -> tuple[float, ...]:
+        """Noise-free wrench the tool exerts on the sensor, sensor frame (N, N m).
+
+        Quasi-static tool: that is the external force on the tool plus its weight, with the
+        moments of both about the sensor origin.
+        """
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rs()
+        mt = self._tool.mass_kg
+        fx, fy, fz = self._ftot
+        wg = -mt * self.cfg.gravity_mps2
+        so = self.cfg.geometry.sensor_offset_m
+        w = self._w
+        # sensor origin: W + R (0, 0, so); the sensor z axis is the flange z axis
+        g = self._g
+        sf, cf, sp, cp = g[5], g[6], g[7], g[8]
+        sx = w[0] - cf * sp * so
+        sy = w[1] - sf * sp * so
+        sz = w[2] - cp * so
+        px, py, pz = self._tip
+        lx, ly, lz = px - sx, py - sy, pz - sz
+        cx, cy, cz = self._com_lever(so)
+        mx = ly * fz - lz * fy + cy * wg
+        my = lz * fx - lx * fz - cx * wg
+        mz = lx * fy - ly * fx
+        fz = fz + wg
+        # components on the sensor axes (columns of Rs)
+        return (r00 * fx + r10 * fy + r20 * fz, r01 * fx + r11 * fy + r21 * fz,
+                r02 * fx + r12 * fy + r22 * fz, r00 * mx + r10 * my + r20 * mz,
+                r01 * mx + r11 * my + r21 * mz, r02 * mx + r12 * my + r22 * mz)
+
+    def _rs(self) -> tuple[tuple[float, float, float], ...]:
+        """Sensor axes in the base frame: R @ Rmount."""
+        r = self._R
+        if self._mount_identity:
+            return r
+        rm = self._r_mount
+        return tuple(tuple(r[i][0] * rm[0][j] + r[i][1] * rm[1][j] + r[i][2] * rm[2][j]
+                           for j in range(3)) for i in range(3))
+
+    def _com_lever(self, so: float) -> tuple[float, float, float]:
+        """Tool centre of mass relative to the sensor origin, base frame."""
+        g = self._g
+        sf, cf, sp, cp = g[5], g[6], g[7], g[8]
+        c0, c1, c2 = self._tool.com_m
+        c2 -= so
+        return (cf * cp * c0 + sf * c1 - cf * sp * c2, sf * cp * c0 - cf * c1 - sf * sp * c2,
+                -sp * c0 - cp * c2)
+
+    def force_sensor_volts(self) -> np.ndarray:
+        """The six analog outputs: gain * load + offset + noise, clipped at saturation."""
+        v = np.array(self.sensor_wrench())
+        v *= self._s_gain
+        v += self._s_off
+        v += self.rng.standard_normal(6) * self._s_noise
+        return np.clip(v, -self._s_sat, self._s_sat, out=v)
+
+    def spindle_rpm(self) -> float:
+        """Spindle speed (for the spindle amplifier's tachometer output)."""
+        return self._rpm
+
+    # ------------------------------------------------------------------ truth
+    def truth(self) -> Truth:
+        """Snapshot of the true physical state."""
+        tool_r = self._radius
+        sockets = tuple(p.axis_point() for p in self.env.pins)
+        seats = tuple((p.cx, p.cy, p.z0 + p.seat_height(self.cfg.tool("ball_probe").radius_m))
+                      for p in self.env.pins)
+        del tool_r
+        return Truth(
+            t_s=self._t_ns * 1e-9, q=tuple(self._q), qd=tuple(self._v),
+            motor_q=tuple(self._xm), motor_qd=tuple(self._vm),
+            motor_angle_rad=tuple(x / t for x, t in zip(self._xm, self._trans, strict=True)),
+            motor_torque=tuple(self._amp), tip_m=self._tip, tip_rigid_m=self._p0,
+            yaw_rad=self._q[0] + self._q[1] + self._q[3], pitch_rad=self._q[PITCH],
+            rotation=self._R, tool=self._tool_name, contact_force_n=self._fenv,
+            hand_force_n=self._fhand, rig_force_n=self._rig, contacts=tuple(self._contacts),
+            pin_sockets_m=sockets, pin_seats_m=seats, removed_volume_m3=self._removed_m3,
+            spindle_rpm=self._rpm, power=self._power,
+            brakes=tuple(self._fcap[i] > self._coul[i] for i in range(5)))
+
+    def bone_swept(self) -> list[tuple[float, float, float, float]]:
+        """Swept-sphere record of the cutter (x, y, z, radius), for overcut checks."""
+        return list(self.env.bone.swept) if self.env.bone is not None else []
+
+    # ------------------------------------------------------------------ physics
+    def _geom(self) -> None:
+        """Kinematics of the current state, cached for the next step, the sensors and truth:
+        trig of the joint angles, the lever R t, the rigid tool point and the true tip."""
+        t1, t2, zq, roll, pitch = self._q
+        s1, c1 = math.sin(t1), math.cos(t1)
+        a12 = t1 + t2
+        s12, c12 = math.sin(a12), math.cos(a12)
+        phi = a12 + roll
+        sf, cf = math.sin(phi), math.cos(phi)
+        sp, cp = math.sin(pitch), math.cos(pitch)
+        tx, ty, tz = self._toff
+        rtx = cf * cp * tx + sf * ty - cf * sp * tz
+        rty = sf * cp * tx - cf * ty - sf * sp * tz
+        rtz = -sp * tx - cp * tz
+        wx = self._l1 * c1 + self._l2 * c12
+        wy = self._l1 * s1 + self._l2 * s12
+        self._g = (s1, c1, s12, c12, phi, sf, cf, sp, cp, rtx, rty, rtz)
+        self._w = (wx, wy, zq)
+        self._p0 = (wx + rtx, wy + rty, zq + rtz)
+        d = self._delta
+        self._tip = (wx + rtx + d[0], wy + rty + d[1], zq + rtz + d[2])
+
+    @property
+    def _R(self) -> tuple[tuple[float, float, float], ...]:
+        g = self._g
+        return kinematics.flange_rotation(g[4], self._q[PITCH])
+
+    def _compliance_base(self, phi: float, pitch: float) -> tuple[float, ...]:
+        """End-effector compliance at the tool point in the base frame (cached by pose)."""
+        key = self._rcache_key
+        if abs(phi - key[0]) + abs(pitch - key[1]) < 1e-3:
+            return self._cbase
+        r = kinematics.flange_rotation(phi, pitch)
+        cf = self._cflange
+        rc = [[sum(r[i][k] * cf[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+        cb = [[sum(rc[i][k] * r[j][k] for k in range(3)) for j in range(3)] for i in range(3)]
+        self._cbase = (cb[0][0], cb[0][1], cb[0][2], cb[1][1], cb[1][2], cb[2][2])
+        self._rcache_key = (phi, pitch)
+        return self._cbase
+
+    def _step(self, h: float) -> None:
+        q = self._q
+        v = self._v
+        xm = self._xm
+        vm = self._vm
+        s1, c1, s12, c12, phi, sf, cf, sp, cp, rtx, rty, rtz = self._g
+        t2, pitch = q[1], q[4]
+        l1, l2 = self._l1, self._l2
+        tx, ty, tz = self._toff
+        p0x, p0y, p0z = self._p0
+        r = self._radius
+        cands = self.env.candidates(p0x, p0y, p0z, r, self._tool.cutter)
+        bone = self.env.bone
+        cutting = (self._tool.cutter and bone is not None
+                   and not (p0x + r + _CUT_LOOKAHEAD_M < bone.bbox[0]
+                            or p0x - r - _CUT_LOOKAHEAD_M > bone.bbox[3]
+                            or p0y + r + _CUT_LOOKAHEAD_M < bone.bbox[1]
+                            or p0y - r - _CUT_LOOKAHEAD_M > bone.bbox[4]
+                            or p0z + r + _CUT_LOOKAHEAD_M < bone.bbox[2]
+                            or p0z - r - _CUT_LOOKAHEAD_M > bone.bbox[5]))
+        rig = self._rig
+        active = cands or self._hand_on or cutting or rig[0] or rig[1] or rig[2]
+        if active:
+            # Tool-point Jacobian columns (see kinematics.tip_jacobian).
+            j0x = -l1 * s1 - l2 * s12 - rty
+            j0y = l1 * c1 + l2 * c12 + rtx
+            j1x = -l2 * s12 - rty
+            j1y = l2 * c12 + rtx
+            ux = -sp * tx - cp * tz
+            uz = -cp * tx + sp * tz
+            j4x, j4y = cf * ux, sf * ux
+            vtx = j0x * v[0] + j1x * v[1] - rty * v[3] + j4x * v[4]
+            vty = j0y * v[0] + j1y * v[1] + rtx * v[3] + j4y * v[4]
+            vtz = v[2] + uz * v[4]
+            fx, fy, fz = self._external_forces(h, cands, cutting, phi, pitch, p0x, p0y, p0z,
+                                               vtx, vty, vtz)
+            e0 = j0x * fx + j0y * fy
+            e1 = j1x * fx + j1y * fy
+            e2 = fz
+            e3 = -rty * fx + rtx * fy
+            e4 = j4x * fx + j4y * fy + uz * fz
+        else:
+            if self._contacts or self._delta[0] or self._delta[1] or self._delta[2]:
+                self._contacts = []
+                self._anchors = {}
+                self._delta = (0.0, 0.0, 0.0)
+                self._fenv = self._ftot = self._fhand = (0.0, 0.0, 0.0)
+                self._cut_node = None
+            e0 = e1 = e2 = e3 = e4 = 0.0
+        # --- joint springs and motor side (implicit viscous + Coulomb stick)
+        k = self._k
+        c = self._c
+        bm = self._bm
+        visc = self._visc
+        fcap = self._fcap
+        amp = self._amp
+        ts = [0.0] * 5
+        for i in range(5):
+            tsi = k[i] * (xm[i] - q[i]) + c[i] * (vm[i] - v[i])
+            ts[i] = tsi
+            a = h / bm[i]
+            vp = vm[i] + a * (amp[i] - tsi)
+            cap = a * fcap[i]
+            if vp > cap:
+                vn = (vp - cap) / (1.0 + a * visc[i])
+            elif vp < -cap:
+                vn = (vp + cap) / (1.0 + a * visc[i])
+            else:
+                vn = 0.0
+            vm[i] = vn
+            xm[i] += h * vn
+        # --- hard stops on the output side
+        lo, hi = self._lo, self._hi
+        for i in range(5):
+            qi = q[i]
+            if qi < lo[i]:
+                ts[i] += self._kstop[i] * (lo[i] - qi) - self._cstop[i] * v[i]
+            elif qi > hi[i]:
+                ts[i] += self._kstop[i] * (hi[i] - qi) - self._cstop[i] * v[i]
+        # --- output side: coupled theta1/theta2, then the decoupled axes
+        c2 = math.cos(t2)
+        s2 = math.sin(t2)
+        m11 = self._ia + 2.0 * self._ib * c2
+        m12 = self._id + self._ib * c2
+        m22 = self._id
+        hh = self._ib * s2
+        v0, v1 = v[0], v[1]
+        r1 = ts[0] + e0 + hh * (2.0 * v0 * v1 + v1 * v1)
+        r2 = ts[1] + e1 - hh * v0 * v0
+        det = m11 * m22 - m12 * m12
+        v[0] = v0 + h * (m22 * r1 - m12 * r2) / det
+        v[1] = v1 + h * (m11 * r2 - m12 * r1) / det
+        v[2] += h * (ts[2] - self._w_z + e2) / self._m_z
+        v[3] += h * (ts[3] + e3) / self._j_roll
+        v[4] += h * (ts[4] - self._w_pitch * sp + e4) / self._j_pitch
+        for i in range(5):
+            q[i] += h * v[i]
+        # --- spindle (first-order velocity loop)
+        target = 0.0
+        if self._power and self._enable[SPINDLE]:
+            sp_cfg = self.cfg.spindle
+            target = max(-sp_cfg.max_rpm, min(sp_cfg.max_rpm,
+                                              self._volts[SPINDLE] * sp_cfg.rpm_per_volt))
+        if self._rpm != target:
+            a = 1.0 - math.exp(-h / self.cfg.spindle.time_constant_s)
+            self._rpm += (target - self._rpm) * a
+            if abs(self._rpm - target) < 1e-3:
+                self._rpm = target
+        # --- kinematic quantities of the new state, for sensors and truth
+        self._geom()
+
+    def _external_forces(self, h: float, cands: list[Primitive], cutting: bool, phi: float,
+                         pitch: float, p0x: float, p0y: float, p0z: float, vtx: float,
+                         vty: float, vtz: float) -> tuple[float, float, float]:
+        """All forces on the tool point (base frame): contacts, cutting, hand, rig.
+
+        Also updates the tool deflection, friction anchors and contact records.
+        """
+        c00, c01, c02, c11, c12, c22 = self._compliance_base(phi, pitch)
+        # Constant-in-the-solve loads: rig, hand (evaluated at the previous tip) and cutting.
+        fcx, fcy, fcz = self._rig
+        if self._hand_on:
+            tx, ty, tz = self._tip
+            gx, gy, gz = self._hand_target
+            hx = self._hand_k * (gx - tx) - self._hand_c * vtx
+            hy = self._hand_k * (gy - ty) - self._hand_c * vty
+            hz = self._hand_k * (gz - tz) - self._hand_c * vtz
+            mag = math.sqrt(hx * hx + hy * hy + hz * hz)
+            if mag > self._hand_max:
+                s = self._hand_max / mag
+                hx, hy, hz = hx * s, hy * s, hz * s
+            self._fhand = (hx, hy, hz)
+            fcx, fcy, fcz = fcx + hx, fcy + hy, fcz + hz
+        elif self._fhand[0] or self._fhand[1] or self._fhand[2]:
+            self._fhand = (0.0, 0.0, 0.0)
+        kx = ky = kz = 0.0
+        if cutting:
+            kx, ky, kz = self._cutting(h, p0x, p0y, p0z, vtx, vty, vtz,
+                                       (c00, c01, c02, c11, c12, c22))
+        # --- penalty contacts, quasi-static tool: solve  d = C (F(p0 + d) + Fc)
+        fsx, fsy, fsz = fcx + kx, fcy + ky, fcz + kz
+        r = self._radius
+        dx, dy, dz = self._delta
+        anchors = self._anchors
+        new_anchors: dict[str, tuple[float, float, float]] = {}
+        contacts: list = []
+        fx = fy = fz = 0.0
+        tol = self.cfg.contact.newton_tol_m
+        for _ in range(self.cfg.contact.newton_iterations):
+            px, py, pz = p0x + dx, p0y + dy, p0z + dz
+            contacts = []
+            for prim in cands:
+                for cinfo in prim.query(px, py, pz, r):
+                    contacts.append((cinfo, prim.material))
+            fx = fy = fz = 0.0
+            k00 = k01 = k02 = k11 = k12 = k22 = 0.0
+            new_anchors = {}
+            for (pen, nx, ny, nz, key), mat in contacts:
+                kn = mat.stiffness_n_per_m
+                fn = kn * pen
+                fx += fn * nx
+                fy += fn * ny
+                fz += fn * nz
+                k00 += kn * nx * nx
+                k01 += kn * nx * ny
+                k02 += kn * nx * nz
+                k11 += kn * ny * ny
+                k12 += kn * ny * nz
+                k22 += kn * nz * nz
+                a = anchors.get(key)
+                if a is None:
+                    a = (px, py, pz)
+                ex, ey, ez = px - a[0], py - a[1], pz - a[2]
+                en = ex * nx + ey * ny + ez * nz
+                ex, ey, ez = ex - en * nx, ey - en * ny, ez - en * nz
+                kt = mat.tangential_n_per_m
+                et = math.sqrt(ex * ex + ey * ey + ez * ez)
+                cap = mat.friction * fn
+                s = 1.0
+                if kt * et > cap:
+                    s = cap / (kt * et)    # sliding: the anchor is dragged along
+                kts = kt * s
+                fx -= kts * ex
+                fy -= kts * ey
+                fz -= kts * ez
+                # tangent stiffness kts * (I - n n^T)
+                k00 += kts * (1.0 - nx * nx)
+                k11 += kts * (1.0 - ny * ny)
+                k22 += kts * (1.0 - nz * nz)
+                k01 -= kts * nx * ny
+                k02 -= kts * nx * nz
+                k12 -= kts * ny * nz
+                new_anchors[key] = (px - ex * s, py - ey * s, pz - ez * s)
+            tx_, ty_, tz_ = fx + fsx, fy + fsy, fz + fsz
+            gx = dx - (c00 * tx_ + c01 * ty_ + c02 * tz_)
+            gy = dy - (c01 * tx_ + c11 * ty_ + c12 * tz_)
+            gz = dz - (c02 * tx_ + c12 * ty_ + c22 * tz_)
+            if gx * gx + gy * gy + gz * gz < tol * tol:
+                break
+            # Newton: (I + C K) step = -g   (A is not symmetric)
+            sx, sy, sz = _solve3(
+                1.0 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
+                c00 * k02 + c01 * k12 + c02 * k22,
+                c01 * k00 + c11 * k01 + c12 * k02, 1.0 + c01 * k01 + c11 * k11 + c12 * k12,
+                c01 * k02 + c11 * k12 + c12 * k22,
+                c02 * k00 + c12 * k01 + c22 * k02, c02 * k01 + c12 * k11 + c22 * k12,
+                1.0 + c02 * k02 + c12 * k12 + c22 * k22,
+                -gx, -gy, -gz)
+            dx, dy, dz = dx + sx, dy + sy, dz + sz
+        self._delta = (dx, dy, dz)
+        self._anchors = new_anchors
+        # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
+        # zero at zero penetration so there is no force jump at impact.
+        recs = []
+        for (pen, nx, ny, nz, key), mat in contacts:
+            fn = mat.stiffness_n_per_m * pen
+            vin = -(vtx * nx + vty * ny + vtz * nz)
+            fd = fn * mat.damping_s_per_m * vin
+            if fd < -fn:
+                fd = -fn
+            fx += fd * nx
+            fy += fd * ny
+            fz += fd * nz
+            recs.append(ContactInfo(key, pen, (nx, ny, nz),
+                                    (p0x + dx - r * nx, p0y + dy - r * ny, p0z + dz - r * nz),
+                                    (fn * nx + fd * nx, fn * ny + fd * ny, fn * nz + fd * nz)))
+        self._contacts = recs
+        ex_, ey_, ez_ = fx + kx, fy + ky, fz + kz
+        self._fenv = (ex_, ey_, ez_)
+        self._ftot = (ex_ + fcx, ey_ + fcy, ez_ + fcz)
+        return self._ftot
+
+    def _cutting(self, h: float, p0x: float, p0y: float, p0z: float, vtx: float, vty: float,
+                 vtz: float, cb: tuple[float, ...]) -> tuple[float, float, float]:
+        """Burr in bone: a dashpot (c * hardness) in series with the tool, implicit Euler.
+
+        With deflection e = p0 - node:  (C + (h/c) I) F = -(p0 - node_old),  node = p0 + C F.
+        Returns the force of the bone on the tool.
+        """
+        bone = self.env.bone
+        r = self._radius
+        node = self._cut_node or (p0x, p0y, p0z)
+        ev = self._cut_eval_at
+        if (abs(node[0] - ev[0]) + abs(node[1] - ev[1]) + abs(node[2] - ev[2])
+                > _CUT_UPDATE_M):
+            self._cut_c = self._engagement_damping(bone, node, p0x, p0y, p0z, vtx, vty, vtz)
+            self._cut_eval_at = node
+        c = self._cut_c
+        if c <= 0.0:
+            self._cut_node = None
+            return (0.0, 0.0, 0.0)
+        a = h / c
+        c00, c01, c02, c11, c12, c22 = cb
+        fx, fy, fz = _solve3(c00 + a, c01, c02, c01, c11 + a, c12, c02, c12, c22 + a,
+                             node[0] - p0x, node[1] - p0y, node[2] - p0z)
+        nx = p0x + c00 * fx + c01 * fy + c02 * fz
+        ny = p0y + c01 * fx + c11 * fy + c12 * fz
+        nz = p0z + c02 * fx + c12 * fy + c22 * fz
+        self._cut_node = (nx, ny, nz)
+        if self._rpm >= self.cfg.spindle.cutting_min_rpm:
+            ra = self._cut_removed_at
+            if abs(nx - ra[0]) + abs(ny - ra[1]) + abs(nz - ra[2]) > 0.5 * bone.voxel:
+                self._removed_m3 += bone.remove_sphere(nx, ny, nz, r)
+                self._cut_removed_at = (nx, ny, nz)
+        return (fx, fy, fz)
+
+    def _engagement_damping(self, bone, node: tuple[float, float, float], p0x: float,
+                            p0y: float, p0z: float, vtx: float, vty: float,
+                            vtz: float) -> float:
+        """Cutting dashpot coefficient from the material ahead of the burr.
+
+        Engagement is the cosine-weighted fraction of the leading hemisphere (direction of the
+        push on the burr, else of its motion) of a shell just outside the burr that is bone,
+        times the hardness there: that is the projected area that must be cut per unit feed.
+        """
+        r = self._radius + _CUT_LOOKAHEAD_M
+        dx, dy, dz = p0x - node[0], p0y - node[1], p0z - node[2]
+        n = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if n < 1e-9:
+            dx, dy, dz = vtx, vty, vtz
+            n = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if n < 1e-9:
+            return 0.0
+        dx, dy, dz = dx / n, dy / n, dz / n
+        total = 0.0
+        weight = 0.0
+        for sx, sy, sz in bone.directions:
+            cosang = sx * dx + sy * dy + sz * dz
+            if cosang <= 0.0:
+                continue
+            weight += cosang
+            total += cosang * bone.hardness_at(node[0] + r * sx, node[1] + r * sy,
+                                               node[2] + r * sz)
+        if weight <= 0.0 or total <= 0.0:
+            return 0.0
+        eng = total / weight
+        f = self.cfg.femur
+        coef = (f.cutting_damping_n_s_per_m if self._rpm >= self.cfg.spindle.cutting_min_rpm
+                else f.stalled_damping_n_s_per_m)
+        return coef * eng
