@@ -206,6 +206,7 @@ class SensorSpec:
     offset_v: tuple[float, ...] = (0.012, -0.008, 0.020, 0.004, -0.006, 0.002)
     noise_std_v: tuple[float, ...] = (0.004, 0.004, 0.006, 0.002, 0.002, 0.002)
     saturation_v: float = 10.0         # +-200 N, +-20 N m full scale
+    damping_time_s: float = 3.0e-4     # structural damping of sensor + tool: D = this * K
 
 
 @dataclass(frozen=True)

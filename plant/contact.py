@@ -16,7 +16,10 @@ import math
 from dataclasses import dataclass
 
 INF = float("inf")
-Contact = tuple[float, float, float, float, str]
+# (penetration, nx, ny, nz, key, azimuthal curvature): the last is d n / d s along the
+# horizontal direction perpendicular to n (z x n), non-zero for solids of revolution, where it
+# is n_rho / rho.  Near a socket's axis it is large, and the tool solve needs it as a stiffness.
+Contact = tuple[float, float, float, float, str, float]
 
 
 @dataclass
@@ -63,7 +66,7 @@ class Plane(Primitive):
         pen = r - (self.nx * x + self.ny * y + self.nz * z - self.d)
         if pen <= 0.0:
             return []
-        return [(pen, self.nx, self.ny, self.nz, self._key)]
+        return [(pen, self.nx, self.ny, self.nz, self._key, 0.0)]
 
 
 class Box(Primitive):
@@ -90,13 +93,13 @@ class Box(Primitive):
             if d2 >= r * r:
                 return []
             d = math.sqrt(d2)
-            return [(r - d, dx / d, dy / d, dz / d, self._key)]
+            return [(r - d, dx / d, dy / d, dz / d, self._key, 0.0)]
         # Centre inside: push out through the nearest face.
         faces = ((x - lx, -1.0, 0.0, 0.0), (hx - x, 1.0, 0.0, 0.0),
                  (y - ly, 0.0, -1.0, 0.0), (hy - y, 0.0, 1.0, 0.0),
                  (z - lz, 0.0, 0.0, -1.0), (hz - z, 0.0, 0.0, 1.0))
         dmin, nx, ny, nz = min(faces)
-        return [(r + dmin, nx, ny, nz, self._key)]
+        return [(r + dmin, nx, ny, nz, self._key, 0.0)]
 
 
 class _Axisymmetric(Primitive):
@@ -158,7 +161,7 @@ class _Axisymmetric(Primitive):
             else:
                 nr, nh = 0.0, 1.0
             pen = r + d if inside else r - d
-            out.append((pen, nr * ex, nr * ey, nh, self._keys[0]))
+            out.append((pen, nr * ex, nr * ey, nh, self._keys[0], nr / max(rho, 1e-7)))
         # Far flank of a concave feature (the centre mirrored to -rho).
         d2m, drm, dhm = self._closest(-rho, h, True)
         if d2m < r * r and not inside:
@@ -166,7 +169,8 @@ class _Axisymmetric(Primitive):
             if dm > 1e-15:
                 nr, nh = drm / dm, dhm / dm
                 # nr is along +rho of the mirrored point, i.e. along -e of the real one.
-                out.append((r - dm, -nr * ex, -nr * ey, nh, self._keys[1]))
+                out.append((r - dm, -nr * ex, -nr * ey, nh, self._keys[1],
+                            -nr / max(rho, 1e-7)))
         return out
 
 

@@ -165,7 +165,10 @@ class Plant:
         self._xm[PITCH] += self._w_pitch * math.sin(self._q[PITCH]) / self._k[PITCH]
         self._vm = [0.0] * 5
         self._delta = (0.0, 0.0, 0.0)
-        self._anchors: dict[str, tuple[float, float, float]] = {}
+        # Friction anchors per primitive: (normal, anchor point) of each stuck contact.  They are
+        # matched to new contacts by normal direction, not by a label, so the two flanks of a
+        # cone keep their own anchors when the ball crosses the axis.
+        self._anchors: dict[str, list[tuple[float, float, float, tuple[float, float, float]]]] = {}
         self._contacts: list[ContactInfo] = []
         self._fenv = (0.0, 0.0, 0.0)      # contacts + cutting, on the tool
         self._ftot = (0.0, 0.0, 0.0)      # everything through the sensor (+ hand, rig)
@@ -564,8 +567,14 @@ class Plant:
         fsx, fsy, fsz = fcx + kx, fcy + ky, fcz + kz
         r = self._radius
         dx, dy, dz = self._delta
+        # Structural damping of sensor + tool, stiffness-proportional (D = beta K): with
+        # implicit Euler the balance K d + D (d - d_old)/h = F becomes
+        # (1 + g) d = C F + g d_old,  g = beta / h.
+        gam = self.cfg.sensor.damping_time_s / h
+        ox, oy, oz = gam * dx, gam * dy, gam * dz
+        g1 = 1.0 + gam
         anchors = self._anchors
-        new_anchors: dict[str, tuple[float, float, float]] = {}
+        new_anchors: dict[str, list] = {}
         contacts: list = []
         fx = fy = fz = 0.0
         tol = self.cfg.contact.newton_tol_m
@@ -578,7 +587,7 @@ class Plant:
             fx = fy = fz = 0.0
             k00 = k01 = k02 = k11 = k12 = k22 = 0.0
             new_anchors = {}
-            for (pen, nx, ny, nz, key), mat in contacts:
+            for (pen, nx, ny, nz, key, kaz), mat in contacts:
                 kn = mat.stiffness_n_per_m
                 fn = kn * pen
                 fx += fn * nx
@@ -590,7 +599,21 @@ class Plant:
                 k11 += kn * ny * ny
                 k12 += kn * ny * nz
                 k22 += kn * nz * nz
-                a = anchors.get(key)
+                if kaz:
+                    # Geometric stiffness of a normal that turns with the azimuth
+                    # (d F / d p = fn * kaz * a a^T, a = z x n normalised).
+                    hn = nx * nx + ny * ny
+                    if hn > 1e-18:
+                        kg = -fn * kaz / hn
+                        k00 += kg * ny * ny
+                        k01 -= kg * nx * ny
+                        k11 += kg * nx * nx
+                a = None
+                best = 0.7       # normals within ~45 degrees are the same contact
+                for anx, any_, anz, apt in anchors.get(mat_key := key.split(":")[0], ()):
+                    dot = anx * nx + any_ * ny + anz * nz
+                    if dot > best:
+                        best, a = dot, apt
                 if a is None:
                     a = (px, py, pz)
                 ex, ey, ez = px - a[0], py - a[1], pz - a[2]
@@ -613,21 +636,22 @@ class Plant:
                 k01 -= kts * nx * ny
                 k02 -= kts * nx * nz
                 k12 -= kts * ny * nz
-                new_anchors[key] = (px - ex * s, py - ey * s, pz - ez * s)
+                new_anchors.setdefault(mat_key, []).append(
+                    (nx, ny, nz, (px - ex * s, py - ey * s, pz - ez * s)))
             tx_, ty_, tz_ = fx + fsx, fy + fsy, fz + fsz
-            gx = dx - (c00 * tx_ + c01 * ty_ + c02 * tz_)
-            gy = dy - (c01 * tx_ + c11 * ty_ + c12 * tz_)
-            gz = dz - (c02 * tx_ + c12 * ty_ + c22 * tz_)
+            gx = g1 * dx - (c00 * tx_ + c01 * ty_ + c02 * tz_) - ox
+            gy = g1 * dy - (c01 * tx_ + c11 * ty_ + c12 * tz_) - oy
+            gz = g1 * dz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
             if gx * gx + gy * gy + gz * gz < tol * tol:
                 break
-            # Newton: (I + C K) step = -g   (A is not symmetric)
+            # Newton: ((1 + g) I + C K) step = -residual   (not symmetric)
             sx, sy, sz = _solve3(
-                1.0 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
+                g1 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
                 c00 * k02 + c01 * k12 + c02 * k22,
-                c01 * k00 + c11 * k01 + c12 * k02, 1.0 + c01 * k01 + c11 * k11 + c12 * k12,
+                c01 * k00 + c11 * k01 + c12 * k02, g1 + c01 * k01 + c11 * k11 + c12 * k12,
                 c01 * k02 + c11 * k12 + c12 * k22,
                 c02 * k00 + c12 * k01 + c22 * k02, c02 * k01 + c12 * k11 + c22 * k12,
-                1.0 + c02 * k02 + c12 * k12 + c22 * k22,
+                g1 + c02 * k02 + c12 * k12 + c22 * k22,
                 -gx, -gy, -gz)
             dx, dy, dz = dx + sx, dy + sy, dz + sz
         self._delta = (dx, dy, dz)
@@ -635,7 +659,7 @@ class Plant:
         # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
         # zero at zero penetration so there is no force jump at impact.
         recs = []
-        for (pen, nx, ny, nz, key), mat in contacts:
+        for (pen, nx, ny, nz, key, _), mat in contacts:
             fn = mat.stiffness_n_per_m * pen
             vin = -(vtx * nx + vty * ny + vtz * nz)
             fd = fn * mat.damping_s_per_m * vin
