@@ -175,6 +175,7 @@ class Plant:
         self._fhand = (0.0, 0.0, 0.0)
         self._cut_node: tuple[float, float, float] | None = None
         self._cut_c = 0.0
+        self._cut_spinning = False
         self._cut_eval_at = (1e9, 1e9, 1e9)
         self._cut_removed_at = (1e9, 1e9, 1e9)
         self._rcache_key = (1e9, 1e9)
@@ -688,10 +689,15 @@ class Plant:
         r = self._radius
         node = self._cut_node or (p0x, p0y, p0z)
         ev = self._cut_eval_at
-        if (abs(node[0] - ev[0]) + abs(node[1] - ev[1]) + abs(node[2] - ev[2])
+        spinning = self._rpm >= self.cfg.spindle.cutting_min_rpm
+        # Re-evaluate the engagement when the burr has moved or the spindle state changed
+        # (a stalled burr does not move, so motion alone would never notice the spin-up).
+        if (spinning != self._cut_spinning
+                or abs(node[0] - ev[0]) + abs(node[1] - ev[1]) + abs(node[2] - ev[2])
                 > _CUT_UPDATE_M):
             self._cut_c = self._engagement_damping(bone, node, p0x, p0y, p0z, vtx, vty, vtz)
             self._cut_eval_at = node
+            self._cut_spinning = spinning
         c = self._cut_c
         if c <= 0.0:
             self._cut_node = None

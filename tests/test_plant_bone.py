@@ -1,0 +1,117 @@
+"""Bone cutting, swept volume and overcut; the surgeon's hand; obstacles appearing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from plant import Plant, PlantConfig
+from plant import kinematics as K
+from plant.bone import Bone, box_cavity_sdf, overcut_m
+from plant.config import SPINDLE, FemurBlockSpec, Z
+from plant.environment import retractor
+
+
+def _run(p: Plant, t_s: float) -> None:
+    base = p.t_ns
+    for k in range(1, round(t_s * 4000) + 1):
+        p.advance_to(base + k * 250_000)
+
+
+def _place(p: Plant, tip: tuple[float, float, float]) -> None:
+    q = K.inverse((*tip, 0.3, 0.0), p.cfg.geometry.l1_m, p.cfg.geometry.l2_m,
+                  p.cfg.tool(p.tool).offset_m, 1)
+    p.reset_state(q)
+
+
+def test_hardness_field_has_a_cortical_shell() -> None:
+    b = Bone(FemurBlockSpec())
+    assert b.hardness_at(0.56, 0.0, 0.0995) == 1.0         # 0.5 mm under the top: cortical
+    assert b.hardness_at(0.56, 0.0, 0.07) == 0.25          # core: cancellous
+    assert b.hardness_at(0.56, 0.0, 0.11) == 0.0           # outside
+
+
+def test_remove_sphere_volume_matches_sphere() -> None:
+    b = Bone(FemurBlockSpec())
+    r = 0.003
+    v = b.remove_sphere(0.56, 0.0, 0.07, r)
+    assert math.isclose(v, 4 / 3 * math.pi * r ** 3, rel_tol=0.05)
+    assert b.remove_sphere(0.56, 0.0, 0.07, r) == 0.0       # already gone
+
+
+def test_overcut_against_a_box_cavity_closed_form() -> None:
+    sdf = box_cavity_sdf((0.0, 0.0, 0.0), (0.01, 0.01, 0.01))
+    swept = [(0.005, 0.005, 0.005, 0.003), (0.009, 0.005, 0.005, 0.003)]
+    # the second sphere reaches x = 0.012, 2 mm past the wall at x = 0.01
+    assert math.isclose(overcut_m(swept, sdf), 0.002, abs_tol=1e-12)
+    assert overcut_m(swept[:1], sdf) == 0.0
+
+
+def _plunge(spindle_volts: float, hardness_scale: float = 1.0) -> tuple[float, float, float]:
+    """Cutter pushed down into the bone top by Z (weight minus amp = 30 N)."""
+    cfg = PlantConfig(initial_tool="cutter")
+    p = Plant(cfg, np.random.default_rng(0))
+    p.set_bone_hardness_scale(hardness_scale)
+    _place(p, (0.56, 0.0, 0.10 + 0.003 + 0.0002))
+    p.set_power(True)
+    for a in range(6):
+        p.set_amp_enable(a, True)
+    p.set_amp_input(SPINDLE, spindle_volts)
+    zj = cfg.joints[Z]
+    p.set_amp_input(Z, (cfg.gravity_load - 30.0) / zj.output_torque_per_volt)
+    _run(p, 1.0)
+    tr = p.truth()
+    return tr.tip_m[2], tr.removed_volume_m3, tr.contact_force_n[2]
+
+
+def test_spinning_cutter_removes_bone_and_a_stalled_one_does_not() -> None:
+    z_cut, vol_cut, f_cut = _plunge(8.0)
+    z_stall, vol_stall, f_stall = _plunge(0.0)
+    assert vol_stall == 0.0
+    assert vol_cut > 1e-8
+    assert z_cut < z_stall - 0.002          # it went into the bone
+    assert f_stall > 15.0                   # the stalled burr is held by the bone
+
+
+def test_harder_bone_cuts_slower() -> None:
+    z_soft, _, _ = _plunge(8.0, 1.0)
+    z_hard, _, _ = _plunge(8.0, 3.0)
+    assert z_hard > z_soft + 0.0005
+
+
+def test_hand_pulls_the_tool_to_its_target() -> None:
+    cfg = PlantConfig(with_environment=False)
+    p = Plant(cfg, np.random.default_rng(0))
+    start = p.truth().tip_m
+    target = (start[0] - 0.02, start[1] + 0.01, start[2])
+    p.set_power(True)
+    for a in range(5):
+        p.set_amp_enable(a, True)
+    p.set_amp_input(Z, cfg.gravity_load / cfg.joints[Z].output_torque_per_volt)
+    p.set_hand(True, target)
+    # the sensor reads the hand's pull from the first instant
+    _run(p, 0.001)
+    hand = np.array(p.truth().hand_force_n)
+    assert np.linalg.norm(hand) > 0.9 * 300.0 * math.hypot(0.02, 0.01) * 0.9
+    _run(p, 3.0)
+    tip = np.array(p.truth().tip_m)
+    # It stops where the hand spring balances the joints' Coulomb friction (theta-1: 1.5 N m
+    # at ~0.55 m is ~2.7 N, i.e. ~9 mm of a 300 N/m spring), having covered most of 22 mm.
+    assert np.linalg.norm(tip[:2] - np.array(target[:2])) < 0.010
+    p.set_hand(False)
+    _run(p, 0.01)
+    assert p.truth().hand_force_n == (0.0, 0.0, 0.0)
+
+
+def test_obstacle_appears_and_goes() -> None:
+    cfg = PlantConfig()
+    p = Plant(cfg, np.random.default_rng(0))
+    _place(p, (0.56, 0.0, 0.13))
+    p.set_tool_force((0.0, 0.0, 0.0))
+    p.add_primitive(retractor(centre_m=(0.56, 0.0, 0.13)))
+    _run(p, 0.01)
+    assert any(c.key == "retractor" for c in p.truth().contacts)
+    p.remove_primitive("retractor")
+    _run(p, 0.01)
+    assert not p.truth().contacts
