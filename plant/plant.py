@@ -28,7 +28,6 @@ from plant.contact import Primitive
 from plant.environment import Environment, build_default
 from plant.sensors import rotation_xyz, tool_compliance_flange
 
-_TWO_PI = 2.0 * math.pi
 _CUT_UPDATE_M = 5.0e-5     # re-evaluate burr engagement after this much burr travel
 _CUT_LOOKAHEAD_M = 5.0e-4  # engagement is sampled on a shell this far outside the burr
 
@@ -169,7 +168,7 @@ class Plant:
         # matched to new contacts by normal direction, not by a label, so the two flanks of a
         # cone keep their own anchors when the ball crosses the axis.
         self._anchors: dict[str, list[tuple[float, float, float, tuple[float, float, float]]]] = {}
-        self._contacts: list[ContactInfo] = []
+        self._contacts: list[tuple] = []
         self._fenv = (0.0, 0.0, 0.0)      # contacts + cutting, on the tool
         self._ftot = (0.0, 0.0, 0.0)      # everything through the sensor (+ hand, rig)
         self._fhand = (0.0, 0.0, 0.0)
@@ -363,11 +362,9 @@ class Plant:
     # ------------------------------------------------------------------ truth
     def truth(self) -> Truth:
         """Snapshot of the true physical state."""
-        tool_r = self._radius
         sockets = tuple(p.axis_point() for p in self.env.pins)
         seats = tuple((p.cx, p.cy, p.z0 + p.seat_height(self.cfg.tool("ball_probe").radius_m))
                       for p in self.env.pins)
-        del tool_r
         return Truth(
             t_s=self._t_ns * 1e-9, q=tuple(self._q), qd=tuple(self._v),
             motor_q=tuple(self._xm), motor_qd=tuple(self._vm),
@@ -375,7 +372,11 @@ class Plant:
             motor_torque=tuple(self._amp), tip_m=self._tip, tip_rigid_m=self._p0,
             yaw_rad=self._q[0] + self._q[1] + self._q[3], pitch_rad=self._q[PITCH],
             rotation=self._R, tool=self._tool_name, contact_force_n=self._fenv,
-            hand_force_n=self._fhand, rig_force_n=self._rig, contacts=tuple(self._contacts),
+            hand_force_n=self._fhand, rig_force_n=self._rig, contacts=tuple(
+                ContactInfo(k, pen, (nx, ny, nz),
+                            (cx - self._radius * nx, cy - self._radius * ny,
+                             cz - self._radius * nz), (f * nx, f * ny, f * nz))
+                for k, pen, nx, ny, nz, cx, cy, cz, f in self._contacts),
             pin_sockets_m=sockets, pin_seats_m=seats, removed_volume_m3=self._removed_m3,
             spindle_rpm=self._rpm, power=self._power,
             brakes=tuple(self._fcap[i] > self._coul[i] for i in range(5)))
@@ -669,9 +670,8 @@ class Plant:
             fx += fd * nx
             fy += fd * ny
             fz += fd * nz
-            recs.append(ContactInfo(key, pen, (nx, ny, nz),
-                                    (p0x + dx - r * nx, p0y + dy - r * ny, p0z + dz - r * nz),
-                                    (fn * nx + fd * nx, fn * ny + fd * ny, fn * nz + fd * nz)))
+            # raw tuple; truth() turns it into a ContactInfo (dataclasses are slow to build)
+            recs.append((key, pen, nx, ny, nz, p0x + dx, p0y + dy, p0z + dz, fn + fd))
         self._contacts = recs
         ex_, ey_, ez_ = fx + kx, fy + ky, fz + kz
         self._fenv = (ex_, ey_, ez_)
