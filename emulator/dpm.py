@@ -45,22 +45,17 @@ class DualPortMemory:
     def port(self, name: str, access_ns: int) -> DpmPort:
         return DpmPort(self, name, access_ns)
 
-    # -- word access at explicit instants (used by ports) -----------------------------------
-    def _write_word(self, addr: int, value: int, t_ns: int) -> None:
-        h = self._hist[addr]
-        # Drop history no reader can still see: everything before the last commit <= now.
-        now = self._now()
-        while len(h) > 1 and h[1][0] <= now:
-            h.pop(0)
-        h.append((t_ns, value & 0xFFFF))
-
+    # -- word access at explicit instants (used by ports) ---------------------------------
     def _read_word(self, port: str, addr: int, t_ns: int) -> int:
-        value = 0
-        for t_commit, v in self._hist[addr]:
-            if t_commit <= t_ns:
+        h = self._hist[addr]
+        if h[-1][0] <= t_ns:
+            value = h[-1][1]
+        else:
+            value = 0
+            for t_commit, v in h:
+                if t_commit > t_ns:
+                    break
                 value = v
-            else:
-                break
         for f in self.faults:
             value = f(port, addr, value, t_ns) & 0xFFFF
         return value
@@ -109,13 +104,34 @@ class DpmPort:
 
     def read(self, addr: int, n: int) -> list[int]:
         self._check(addr, n)
-        return [self._mem._read_word(self.name, a, self._next_slot())
-                for a in range(addr, addr + n)]
+        mem = self._mem
+        t = max(mem._now(), self._busy_until)
+        step = self.access_ns
+        out = []
+        for a in range(addr, addr + n):
+            t += step
+            out.append(mem._read_word(self.name, a, t))
+        self._busy_until = t
+        self.accesses += n
+        return out
 
     def write(self, addr: int, words: list[int]) -> None:
-        self._check(addr, len(words))
-        for i, w in enumerate(words):
-            self._mem._write_word(addr + i, int(w), self._next_slot())
+        # The hot path of the SP's 1 kHz publication: inlined history update.
+        n = len(words)
+        self._check(addr, n)
+        mem = self._mem
+        now = mem._now()
+        hist = mem._hist
+        t = max(now, self._busy_until)
+        step = self.access_ns
+        for i in range(n):
+            t += step
+            h = hist[addr + i]
+            while len(h) > 1 and h[1][0] <= now:  # no reader can see older values any more
+                del h[0]
+            h.append((t, int(words[i]) & 0xFFFF))
+        self._busy_until = t
+        self.accesses += n
 
     def sem_request(self, sem: int) -> bool:
         return self._mem._sem_request(self.name, sem, self._next_slot())

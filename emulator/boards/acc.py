@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from emulator.boards.base import Board, PlantClock
 
+N_JOINTS = 5  # plant axes 0..4 are joints with encoders; 5 is the spindle
 DAC_FULL_SCALE = 32767
 DAC_VOLTS = 10.0
 
@@ -41,7 +42,10 @@ class AccBoard(Board):
         self.dac_counts = [0, 0]
 
     def read_encoder(self, ch: int) -> int:
-        v = self._plant.sync().motor_encoder_counts(self.axes[ch])
+        axis = self.axes[ch]
+        if axis >= N_JOINTS:  # the spindle channel has no encoder wired: the counter stays 0
+            return 0
+        v = self._plant.sync().motor_encoder_counts(axis)
         for f in self.encoder_faults[ch]:
             v = f(v)
         return wrap32(v)
