@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import heapq
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,13 +17,15 @@ def _t(t_ns: int) -> str:
     return f"{t_ns // 1_000_000_000}.{t_ns % 1_000_000_000:09d}"
 
 
+def _rows(name: str, t: Any, v: Any) -> Iterator[tuple[int, str, float]]:
+    for ti, vi in zip(t.tolist(), v.tolist(), strict=True):
+        yield ti, name, vi
+
+
 def write_timeseries(system: Any, out_dir: Path, name: str = "timeseries.csv") -> str:
     """Write every probe of `system.probes`; returns the file name."""
     probes = system.probes
-    streams = []
-    for pname in probes.names:
-        t, v = probes.series(pname)
-        streams.append(((int(ti), pname, float(vi)) for ti, vi in zip(t, v, strict=False)))
+    streams = [_rows(pname, *probes.series(pname)) for pname in probes.names]
     with open(out_dir / name, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["t_s", "probe", "value"])

@@ -1,0 +1,201 @@
+"""End-to-end: the `move` scenario on the whole system, judged by the trace and the plant's
+ground truth (never by the firmware's beliefs)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import can
+import cantools
+import numpy as np
+import pytest
+
+from emulator.config import SystemConfig
+from emulator.system import build_system
+from firmware import canmatrix as cm
+from firmware.commands import ServoOn
+from harness.dbc import dbc_text
+from harness.run import RunSpec, execute
+from harness.scenarios.base import Operator
+from harness.scenarios.move import LINES
+
+pytestmark = pytest.mark.slow
+
+LINE_TOLERANCE_MM = 0.5  # documented in docs/boards.md: straight-line tracking tolerance
+
+
+@pytest.fixture(scope="module")
+def move_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("move")
+    result = execute(RunSpec("move", seed=0), out)
+    assert result.outcome == "completed", result.error
+    return out
+
+
+@pytest.fixture(scope="module")
+def frames(move_run) -> list[can.Message]:
+    return list(can.LogReader(str(move_run / "trace.log")))
+
+
+def test_summary_has_the_documented_fields(move_run):
+    s = json.loads((move_run / "summary.json").read_text())
+    for key in ("scenario", "seed", "faults", "sim_time_s", "wall_time_s", "outcome", "events",
+                "metrics"):
+        assert key in s
+    kinds = {e["kind"] for e in s["events"]}
+    assert {"power_on", "relay_open", "nmt_start"} <= kinds
+    for e in s["events"]:
+        assert {"t", "source", "kind"} <= set(e)
+
+
+def test_trace_boot_nmt_sync_pdos_heartbeats(frames):
+    data = [m for m in frames if not m.is_error_frame]
+    ids = [m.arbitration_id for m in data]
+    # Every node's boot-up (heartbeat state 0) precedes the PC's NMT Start of all nodes.
+    nmt = next(i for i, m in enumerate(data) if m.arbitration_id == cm.NMT_ID)
+    assert bytes(data[nmt].data) == bytes([cm.NMT_START, 0])
+    booted = {m.arbitration_id - 0x700 for m in data[:nmt]
+              if 0x701 <= m.arbitration_id <= 0x705 and bytes(m.data) == b"\x00"}
+    assert booted == {1, 2, 3, 4, 5}
+    # SYNC each tick; between consecutive SYNCs each node's set-point and status PDOs once.
+    sync_idx = [i for i, a in enumerate(ids) if a == cm.SYNC_ID]
+    per_cycle = {0x201, 0x202, 0x203, 0x181, 0x182, 0x183, 0x281, 0x282, 0x283,
+                 0x184, 0x284, 0x384}
+    for a, b in zip(sync_idx[1:-1], sync_idx[2:], strict=False):
+        cycle = [ids[i] for i in range(a + 1, b)]
+        for pdo in per_cycle:
+            assert cycle.count(pdo) == 1, (hex(pdo), a)
+    # Heartbeats of operational nodes, about every 100 ms.
+    for node in range(1, 6):
+        hb = [m.timestamp for m in data[nmt:] if m.arbitration_id == 0x700 + node]
+        assert np.allclose(np.diff(hb).mean(), 0.100, atol=0.002)
+        states = {bytes(m.data) for m in data[nmt + 20:] if m.arbitration_id == 0x700 + node}
+        assert states == {bytes([cm.STATE_OPERATIONAL])}
+
+
+def test_sync_period_and_jitter_follow_the_rt_timer_model(frames):
+    cfg = SystemConfig()
+    t = np.array([m.timestamp for m in frames if m.arbitration_id == cm.SYNC_ID])
+    d = np.diff(t)
+    nominal = cfg.pc.clock.period_ns * (1 + cfg.pc.clock.ppm * 1e-6) / 1e9
+    assert abs(d.mean() - nominal) < 1e-6
+    # Latency = min + half-normal(sigma): the difference of two has std sigma*sqrt(2(1-2/pi)).
+    sigma = cfg.pc.rt.latency_std_ns / 1e9
+    expected = sigma * math.sqrt(2 * (1 - 2 / math.pi))
+    assert 0.7 * expected < d.std() < 1.4 * expected
+
+
+def test_every_frame_decodes_with_the_dbc(frames):
+    db = cantools.database.load_string(dbc_text(), "dbc")
+    n = 0
+    for m in frames:
+        if m.is_error_frame:
+            continue
+        msg = db.get_message_by_frame_id(m.arbitration_id)
+        assert msg.length == len(m.data)
+        msg.decode(bytes(m.data))
+        n += 1
+    assert n > 10_000
+
+
+def _truth(out: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    series: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    with open(out / "timeseries.csv") as fh:
+        for row in csv.DictReader(fh):
+            if row["probe"].startswith("truth."):
+                series[row["probe"]].append((float(row["t_s"]), float(row["value"])))
+    return {k: (np.array([a for a, _ in v]), np.array([b for _, b in v]))
+            for k, v in series.items()}
+
+
+def test_tip_follows_straight_lines_against_ground_truth(move_run):
+    """Recomputed here from timeseries.csv: perpendicular distance by the cross product."""
+    s = json.loads((move_run / "summary.json").read_text())
+    truth = _truth(move_run)
+    t = truth["truth.tip_x_m"][0]
+    tip = np.column_stack([truth[f"truth.tip_{c}_m"][1] for c in "xyz"])
+    starts = [e["t"] for e in s["events"] if e["kind"] == "verb_start"
+              and e.get("verb") == "move_linear"]
+    ends = [e["t"] for e in s["events"] if e["kind"] == "verb_done"
+            and e.get("verb") == "move_linear"]
+    assert len(starts) == len(ends) == len(LINES)
+    for k in range(1, len(LINES)):
+        a, b = np.array(LINES[k - 1][:3]), np.array(LINES[k][:3])
+        sel = (t >= starts[k]) & (t <= ends[k])
+        p = tip[sel]
+        u = (b - a) / np.linalg.norm(b - a)
+        dev = np.linalg.norm(np.cross(p - a, u), axis=1) * 1e3
+        assert dev.max() < LINE_TOLERANCE_MM, (k, dev.max())
+        # It really travelled the segment, from a to b.
+        assert np.linalg.norm(p[0] - a) < 1e-3 and np.linalg.norm(p[-1] - b) < 1e-3
+    assert not [e for e in s["events"] if e["kind"] in ("acc_fault", "emcy", "fault")]
+
+
+def _system(**overrides):
+    from harness.config import apply_overrides
+
+    return build_system(apply_overrides(SystemConfig(), overrides), seed=1)
+
+
+def test_no_torque_before_power_on_and_after_relay_opens():
+    system = _system()
+    env = system.env
+    acc = system.accs[0]
+    op = Operator(system)
+    env.run(until=300_000_000)
+    # Before the button: even with the amplifier enabled and a full-scale DAC command written
+    # straight into ACC 1's registers, the plant's motors produce no torque: the rail is dead.
+    acc.set_amp_enable(0, True)
+    acc.write_dac(0, 30000)
+    env.run(until=env.now + 2_000_000)
+    tr = system.truth()
+    assert not tr.power and all(tq == 0.0 for tq in tr.motor_torque)
+    acc.set_amp_enable(0, False)
+    op.press_power_button()
+    op.command(ServoOn())
+    env.run(until=env.now + 500_000_000)
+    tr = system.truth()
+    assert tr.power and abs(tr.motor_torque[2]) > 10.0  # Z servo holds the quill up
+    op.press_stop_button()
+    env.run(until=env.now + system.cfg.relay.open_delay_ns + 1_000_000)
+    tr = system.truth()
+    assert not tr.power and all(tq == 0.0 for tq in tr.motor_torque)
+
+
+def test_pc_cannot_close_the_relay():
+    system = _system()
+    op = Operator(system)
+    # The PC asks to servo on, repeatedly, but nobody presses the button.
+    for _ in range(3):
+        op.command(ServoOn(timeout_s=0.5))
+    system.env.run(until=3_000_000_000)
+    kinds = [e.kind for e in system.events.events]
+    assert "power_on" not in kinds and not system.relay.contacts_closed
+    assert not system.truth().power
+    # Nothing on the PC side is wired to the relay.
+    assert not any(v is system.relay for v in vars(system.pc).values())
+
+
+def test_torn_reads_only_without_the_semaphore(tmp_path):
+    with_sem = execute(RunSpec("move", seed=0), None)
+    without = execute(RunSpec("move", seed=0, overrides=(("pc.firmware.use_semaphore",
+                                                          "false"),)), None)
+    torn_with = [e for e in with_sem.events if e["kind"] == "torn_read"]
+    torn_without = [e for e in without.events if e["kind"] == "torn_read"]
+    assert torn_with == []
+    assert len(torn_without) >= 1
+    for e in torn_without:  # detected by the two sequence words disagreeing
+        assert e["seq"] != e["seq_end"]
+
+
+def test_same_seed_same_trace_bytes(move_run, tmp_path):
+    again = tmp_path / "again"
+    execute(RunSpec("move", seed=0), again)
+    assert (again / "trace.log").read_bytes() == (move_run / "trace.log").read_bytes()
+    other = tmp_path / "other"
+    execute(RunSpec("move", seed=1), other)
+    assert (other / "trace.log").read_bytes() != (move_run / "trace.log").read_bytes()
