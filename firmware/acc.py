@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
 
+_OPERATIONAL = cm.STATE_OPERATIONAL
+
 # Fault bits per channel (latched until a fault-reset edge).
 FAULT_FOLLOWING = 1
 FAULT_LIMIT = 2
@@ -139,14 +141,28 @@ class _Channel:
     __slots__ = ("cfg", "scale", "kp", "ki", "kd", "inv_tpv", "beta", "last_raw", "counts",
                  "pos", "vel", "integ", "active", "enable_req", "faults", "emcy_sent",
                  "p0", "t0", "v", "t_end", "a_ff", "target", "volts", "rpm_cmd",
-                 "ferr_sync")
+                 "ferr_sync", "is_rpm", "cpu", "inertia", "gravity", "ferr_limit",
+                 "limit_min", "limit_max", "v_trip", "dac", "probe_ferr", "probe_dac")
 
-    def __init__(self, cfg: AccChannelConfig, servo_period_s: float) -> None:
+    def __init__(self, cfg: AccChannelConfig, servo_period_s: float,
+                 overspeed_factor: float = 1.5) -> None:
         self.cfg = cfg
         self.scale = cm.KIND_SCALE[cfg.kind]
         self.kp, self.ki, self.kd = cfg.gains() if cfg.kind != "rpm" else (0.0, 0.0, 0.0)
         self.inv_tpv = 1.0 / cfg.torque_per_volt if cfg.torque_per_volt else 0.0
         self.beta = 1.0 - math.exp(-2.0 * math.pi * cfg.vel_filter_hz * servo_period_s)
+        # Configuration copied into slots: the 1 kHz path reads no dataclass attributes.
+        self.is_rpm = cfg.kind == "rpm"
+        self.cpu = cfg.counts_per_unit
+        self.inertia = cfg.inertia
+        self.gravity = cfg.gravity_load
+        self.ferr_limit = cfg.ferr_limit
+        self.limit_min = cfg.limit_min
+        self.limit_max = cfg.limit_max
+        self.v_trip = overspeed_factor * cfg.v_max
+        self.dac: int | None = None  # last DAC counts written (None: unknown, always write)
+        self.probe_ferr = f"{cfg.name}.ferr"
+        self.probe_dac = f"{cfg.name}.dac_v"
         self.last_raw = 0
         self.counts = 0
         self.pos = 0.0
@@ -178,7 +194,7 @@ class AccFirmware:
         self.name = cm.NODE_NAMES[cfg.node_id]
         tick_s = cfg.servo_period_ns * 1e-9
         self._tick_s = tick_s
-        self.ch = [_Channel(c, tick_s) for c in cfg.channels]
+        self.ch = [_Channel(c, tick_s, cfg.overspeed_factor) for c in cfg.channels]
         self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
         self._dac_per_volt = ((1 << (cfg.dac_bits - 1)) - 1) / cfg.dac_volts
         self._dac_max = (1 << (cfg.dac_bits - 1)) - 1
@@ -211,30 +227,47 @@ class AccFirmware:
             c.p0 = c.target = c.pos
             self.hal.set_amp_enable(i, False)
             self.hal.write_dac(i, 0)
+            c.dac = 0
         self.t_sync_ns = None
         self.pc_period_est_ns = float(self.cfg.pc_period_ns)
         self._fault_reset_prev = False
         self.nmt.reset()
 
     def on_tick(self) -> None:
-        """Servo interrupt."""
+        """Servo interrupt.
+
+        The hot path of the whole system (1 kHz per card): every HAL method is called at most
+        once per channel, configuration lives in `_Channel` slots, nothing is allocated, and a
+        DAC write is skipped when the counts equal the last ones written (the DAC holds them).
+        """
         hal = self.hal
         now = hal.now_ns()
         power = hal.power_ok()
         self._power = power
-        operational = self.nmt.operational
-        for i, c in enumerate(self.ch):
-            self._read(i, c)
+        nmt = self.nmt
+        operational = nmt.state == _OPERATIONAL
+        tick_s = self._tick_s
+        i = 0
+        for c in self.ch:
+            cpu = c.cpu
+            if cpu:  # encoder read (_read, inlined)
+                raw = hal.read_encoder(i)
+                d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+                c.last_raw = raw
+                c.counts += d
+                pos = c.counts / cpu
+                c.vel += c.beta * ((pos - c.pos) / tick_s - c.vel)
+                c.pos = pos
             want = c.enable_req and power and operational and c.faults == 0
             if want != c.active:
                 self._activate(i, c, want, now)
-            if not c.active:
-                continue
-            if c.cfg.kind == "rpm":
-                self._dac(i, c, c.rpm_cmd * c.inv_tpv)
-                continue
-            self._servo(i, c, now)
-        self.nmt.tick()
+            if c.active:
+                if c.is_rpm:
+                    self._dac(i, c, c.rpm_cmd * c.inv_tpv)
+                else:
+                    self._servo(i, c, now)
+            i += 1
+        nmt.tick(now)
 
     def on_frame(self, can_id: int, data: bytes) -> None:
         if can_id == cm.SYNC_ID:
@@ -250,15 +283,17 @@ class AccFirmware:
 
     # -- servo -------------------------------------------------------------------------------
     def _read(self, i: int, c: _Channel) -> None:
+        cpu = c.cpu
+        if not cpu:  # no encoder wired (spindle): nothing to read
+            return
         raw = self.hal.read_encoder(i)
         # The 32-bit counter wraps; the position is accumulated from wrapped deltas.
         d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
         c.last_raw = raw
-        if c.cfg.counts_per_unit:
-            c.counts += d
-            pos = c.counts / c.cfg.counts_per_unit
-            c.vel += c.beta * ((pos - c.pos) / self._tick_s - c.vel)
-            c.pos = pos
+        c.counts += d
+        pos = c.counts / cpu
+        c.vel += c.beta * ((pos - c.pos) / self._tick_s - c.vel)
+        c.pos = pos
 
     def _ref(self, c: _Channel, t: int) -> tuple[float, float]:
         """Interpolated reference and its slope at board time t."""
@@ -267,34 +302,58 @@ class AccFirmware:
         return c.p0 + c.v * (c.t_end + self.cfg.extrapolate_max_ns - c.t0) * 1e-9, 0.0
 
     def _servo(self, i: int, c: _Channel, now: int) -> None:
-        ref, vref = self._ref(c, now)
-        e = ref - c.pos
-        cfg = c.cfg
-        if abs(e) > cfg.ferr_limit:
+        # Reference (_ref, inlined).
+        v = c.v
+        t_hold = c.t_end + self.cfg.extrapolate_max_ns
+        if now <= t_hold:
+            ref = c.p0 + v * (now - c.t0) * 1e-9
+            vref = v
+        else:
+            ref = c.p0 + v * (t_hold - c.t0) * 1e-9
+            vref = 0.0
+        pos = c.pos
+        e = ref - pos
+        if abs(e) > c.ferr_limit:
             self._fault(i, c, FAULT_FOLLOWING, e)
             return
-        if not cfg.limit_min <= c.pos <= cfg.limit_max:
-            self._fault(i, c, FAULT_LIMIT, c.pos)
+        if not c.limit_min <= pos <= c.limit_max:
+            self._fault(i, c, FAULT_LIMIT, pos)
             return
-        if abs(c.vel) > self.cfg.overspeed_factor * cfg.v_max:
-            self._fault(i, c, FAULT_AMP, c.vel)
+        vel = c.vel
+        if abs(vel) > c.v_trip:
+            self._fault(i, c, FAULT_AMP, vel)
             return
         a_ff = c.a_ff if vref != 0.0 else 0.0
-        u = (cfg.inertia * a_ff + c.kp * e + c.kd * (vref - c.vel) + c.ki * c.integ
-             + cfg.gravity_load)
+        u = (c.inertia * a_ff + c.kp * e + c.kd * (vref - vel) + c.ki * c.integ + c.gravity)
         volts = u * c.inv_tpv
         # Conditional integration: stop integrating while the DAC is saturated in the
         # direction the error would push it (no windup against the amplifier limit).
         lim = self.cfg.dac_volts
-        if not ((volts >= lim and e > 0.0) or (volts <= -lim and e < 0.0)):
+        if volts >= lim:
+            if not e > 0.0:
+                c.integ += e * self._tick_s
+            volts = lim
+        elif volts <= -lim:
+            if not e < 0.0:
+                c.integ += e * self._tick_s
+            volts = -lim
+        else:
             c.integ += e * self._tick_s
-        self._dac(i, c, volts)
+        # DAC (_dac, inlined).
+        c.volts = volts
+        counts = round(volts * self._dac_per_volt)
+        if counts != c.dac:
+            c.dac = counts
+            self.hal.write_dac(i, counts)
 
     def _dac(self, i: int, c: _Channel, volts: float) -> None:
         lim = self.cfg.dac_volts
         volts = lim if volts > lim else (-lim if volts < -lim else volts)
         c.volts = volts
-        self.hal.write_dac(i, round(volts * self._dac_per_volt))
+        counts = round(volts * self._dac_per_volt)
+        if counts != c.dac:  # the DAC holds its value: an unchanged write is skipped
+            c.dac = counts
+            self.hal.write_dac(i, counts)
 
     def _activate(self, i: int, c: _Channel, on: bool, now: int) -> None:
         c.active = on
@@ -305,6 +364,7 @@ class AccFirmware:
         c.v = c.a_ff = 0.0
         if not on:
             self.hal.write_dac(i, 0)
+            c.dac = 0
             c.volts = 0.0
         self.hal.set_amp_enable(i, on)
 
@@ -330,31 +390,32 @@ class AccFirmware:
                 self.pc_period_est_ns += 0.05 * (dt - self.pc_period_est_ns)
         self.t_sync_ns = now
         self.sync_count += 1
-        raw_pos = []
-        raw_ferr = []
-        for i, c in enumerate(self.ch):
-            self._read(i, c)  # latch at this instant
-            if c.cfg.kind == "rpm":
-                raw_pos.append(round(c.vel * 60.0))  # measured spindle speed
-                raw_ferr.append(0)
-                continue
-            raw_pos.append(round(c.pos / c.scale))
-            ferr = self._ref(c, now)[0] - c.pos if c.active else 0.0
-            c.ferr_sync = ferr
-            f = round(ferr / _FERR_SCALE[c.cfg.kind])
-            raw_ferr.append(max(-32768, min(32767, f)))
-        if not self.nmt.operational:
+        c0, c1 = self.ch
+        pos0, ferr0 = self._sync_channel(0, c0, now)
+        pos1, ferr1 = self._sync_channel(1, c1, now)
+        if self.nmt.state != _OPERATIONAL:
             return
-        self.hal.can_send(self._pos_id, self._pos_codec.pack(*raw_pos))
-        st = []
+        hal = self.hal
+        hal.can_send(self._pos_id, self._pos_codec.pack(pos0, pos1))
+        f0, f1 = c0.faults, c1.faults
+        hal.can_send(self._st_id, self._st_codec.pack(
+            c0.active, bool(f0 & FAULT_FOLLOWING), bool(f0 & FAULT_LIMIT), bool(f0 & FAULT_AMP),
+            c1.active, bool(f1 & FAULT_FOLLOWING), bool(f1 & FAULT_LIMIT), bool(f1 & FAULT_AMP),
+            self._power, ferr0, ferr1))
         for c in self.ch:
-            st += [c.active, bool(c.faults & FAULT_FOLLOWING), bool(c.faults & FAULT_LIMIT),
-                   bool(c.faults & FAULT_AMP)]
-        self.hal.can_send(self._st_id, self._st_codec.pack(*st, self._power, *raw_ferr))
-        for c in self.ch:
-            if c.cfg.kind != "rpm":
-                self.hal.probe(f"{c.cfg.name}.ferr", c.ferr_sync)
-            self.hal.probe(f"{c.cfg.name}.dac_v", c.volts)
+            if not c.is_rpm:
+                hal.probe(c.probe_ferr, c.ferr_sync)
+            hal.probe(c.probe_dac, c.volts)
+
+    def _sync_channel(self, i: int, c: _Channel, now: int) -> tuple[int, int]:
+        """Latch channel i at the SYNC instant: (TPDO1 raw position, TPDO2 raw ferr)."""
+        self._read(i, c)
+        if c.is_rpm:
+            return round(c.vel * 60.0), 0  # measured spindle speed
+        ferr = self._ref(c, now)[0] - c.pos if c.active else 0.0
+        c.ferr_sync = ferr
+        f = round(ferr / _FERR_SCALE[c.cfg.kind])
+        return round(c.pos / c.scale), max(-32768, min(32767, f))
 
     def _on_setpoint(self, data: bytes) -> None:
         raw = self._sp_codec.unpack(bytes(data))

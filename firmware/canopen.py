@@ -72,11 +72,13 @@ class NmtSlave:
         """Local state change (the NMT master uses it to put itself operational)."""
         self.state = state
 
-    def tick(self) -> None:
-        """Heartbeat producer; call from the board's periodic interrupt."""
+    def tick(self, now: int | None = None) -> None:
+        """Heartbeat producer; call from the board's periodic interrupt.  `now` is the
+        handler's `hal.now_ns()` if it already read it (saves a clock read per tick)."""
         if self.heartbeat_period_ns <= 0:
             return
-        now = self.hal.now_ns()
+        if now is None:
+            now = self.hal.now_ns()
         if now >= self._next_hb_ns:
             self.hal.can_send(cm.HEARTBEAT_BASE + self.node_id, heartbeat_frame(self.state))
             # Keep the nominal grid (no drift from tick granularity) unless far behind.
