@@ -31,6 +31,13 @@ EMCY_PC_WATCHDOG = 0xFF30
 
 _ACC_POS_AXES = {cm.TPDO_BASE[0] + n: tuple(a for a, k in cm.ACC_CHANNELS[n] if k != "rpm")
                  for n in cm.ACC_CHANNELS}
+# Per ACCn_POSITION id: (axis name, index in cm.AXES, bus scale) of each joint it reports.
+_ACC_POS_CHECK = {cid: tuple((a, cm.AXES.index(a), cm.KIND_SCALE[cm.AXIS_KIND[a]]) for a in axes)
+                  for cid, axes in _ACC_POS_AXES.items()}
+_AXIS_SCALE = tuple(cm.KIND_SCALE[cm.AXIS_KIND[a]] for a in cm.AXES[:5])
+_OPERATIONAL = cm.STATE_OPERATIONAL
+_FORCE_SCALE_N = dm.FORCE_SCALE_N
+_TORQUE_SCALE_NM = dm.TORQUE_SCALE_NM
 
 
 @dataclass(frozen=True)
@@ -125,6 +132,7 @@ class SafetyFirmware:
         self._good_all = 0
         self._silent = {n: -1 for n in cm.ACC_CHANNELS}  # SYNCs since report, -1 unarmed
         self._stop_threshold_raw = round(self.cfg.stop_threshold_n / dm.FORCE_SCALE_N)
+        self._status_written: int | None = None  # SP_STATUS as last written to the DPM
 
     # -- handlers ----------------------------------------------------------------------------
     def on_reset(self) -> None:
@@ -142,34 +150,53 @@ class SafetyFirmware:
         """Unused: all periodic work hangs off the A/D interrupt."""
 
     def on_sample(self, counts: tuple[int, ...]) -> None:
-        """A/D conversion complete: 6 signed counts Fx Fy Fz Mx My Mz."""
+        """A/D conversion complete: 6 signed counts Fx Fy Fz Mx My Mz.
+
+        1 kHz hot path: scaling unrolled, one clock read, one power read, one DPM block read;
+        SP_STATUS and SP_STOP_THRESHOLD are rewritten only when the status word changed
+        (SP_HEARTBEAT, the sample counter, is written every sample, as is the force block).
+        """
         hal = self.hal
         cfg = self.cfg
         lsb = self._lsb_v
-        g, o = self._gain, self._off
-        f = tuple((counts[i] * lsb - o[i]) * g[i] for i in range(6))
+        g0, g1, g2, g3, g4, g5 = self._gain
+        o0, o1, o2, o3, o4, o5 = self._off
+        n0, n1, n2, n3, n4, n5 = counts
+        f0 = (n0 * lsb - o0) * g0
+        f1 = (n1 * lsb - o1) * g1
+        f2 = (n2 * lsb - o2) * g2
+        f = (f0, f1, f2, (n3 * lsb - o3) * g3, (n4 * lsb - o4) * g4, (n5 * lsb - o5) * g5)
         self.force = f
-        mag = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        mag = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
         self.force_mag_n = mag
         self.samples += 1
         now = hal.now_ns()
 
         # Stop first: nothing below may delay opening the relay.
         power = hal.power_sensed()
-        if mag > cfg.stop_threshold_n:
+        stop_th = cfg.stop_threshold_n
+        if mag > stop_th:
             if not self.stop:
                 self.stop = True
-                hal.report("force_stop", force_n=mag, threshold_n=cfg.stop_threshold_n)
+                hal.report("force_stop", force_n=mag, threshold_n=stop_th)
                 self._emcy(EMCY_FORCE_STOP, 0xFF, round(mag / dm.FORCE_SCALE_N))
         elif self.stop and power:
             self.stop = False  # below threshold and the operator has re-closed the relay
         self._have_sample = True
 
         # What the PC wrote: thresholds, control bits, its heartbeat (one block read).
-        pause_raw, guard_raw, control, pc_hb = self.hal.dpm_read(dm.PC_PAUSE_THRESHOLD, 4)
-        self._watchdog(pc_hb, now)
-        self._update_permit(mag)
-        pause_th = pause_raw * dm.FORCE_SCALE_N if pause_raw else cfg.pause_threshold_default_n
+        pause_raw, guard_raw, control, pc_hb = hal.dpm_read(dm.PC_PAUSE_THRESHOLD, 4)
+        if pc_hb != self._pc_hb or self._pc_hb_ns:  # else: unchanged and not armed yet
+            self._watchdog(pc_hb, now)
+        # Relay permit (_update_permit, inlined).
+        ok = (mag < stop_th
+              and not (self.mismatch and cfg.mismatch_trips_relay)
+              and not (self.pc_watchdog_expired and cfg.pc_watchdog_trips_relay))
+        if ok != self.permit:
+            self.permit = ok
+            hal.set_relay_permit(ok)
+            hal.report("relay_permit", on=ok)
+        pause_th = pause_raw * _FORCE_SCALE_N if pause_raw else cfg.pause_threshold_default_n
         check = bool(control & dm.CONTROL_PAUSE_CHECK)
         clear = bool(control & dm.CONTROL_CLEAR_PAUSE)
         if clear and not self._clear_prev:
@@ -179,17 +206,42 @@ class SafetyFirmware:
             self.pause = True
             hal.report("force_pause", force_n=mag, threshold_n=pause_th)
         if control & dm.CONTROL_GUARD_ENABLE and guard_raw:
-            if mag > guard_raw * dm.FORCE_SCALE_N:
+            if mag > guard_raw * _FORCE_SCALE_N:
                 self.guard = True
         else:
             self.guard = False
 
-        self._publish(counts, f, now)
+        # Force block (_publish, inlined) under the semaphore.
+        if hal.dpm_sem_request(dm.SEM_FORCE):
+            seq = self.seq = (self.seq + 1) & 0xFFFF
+            t_us = (now // 1000) & 0xFFFF_FFFF
+            fs, ts = _FORCE_SCALE_N, _TORQUE_SCALE_NM
+            r0, r1, r2 = round(f0 / fs), round(f1 / fs), round(f2 / fs)
+            r3, r4, r5 = round(f[3] / ts), round(f[4] / ts), round(f[5] / ts)
+            # Seqlock order: trailing copy first, data, leading sequence word last (dpm_map.py).
+            hal.dpm_write(dm.FORCE_SEQ_END, [seq])
+            hal.dpm_write(dm.FORCE_T_LO, [
+                t_us & 0xFFFF, t_us >> 16,
+                n0 & 0xFFFF, n1 & 0xFFFF, n2 & 0xFFFF, n3 & 0xFFFF, n4 & 0xFFFF, n5 & 0xFFFF,
+                (-32767 if r0 < -32767 else 32767 if r0 > 32767 else r0) & 0xFFFF,
+                (-32767 if r1 < -32767 else 32767 if r1 > 32767 else r1) & 0xFFFF,
+                (-32767 if r2 < -32767 else 32767 if r2 > 32767 else r2) & 0xFFFF,
+                (-32767 if r3 < -32767 else 32767 if r3 > 32767 else r3) & 0xFFFF,
+                (-32767 if r4 < -32767 else 32767 if r4 > 32767 else r4) & 0xFFFF,
+                (-32767 if r5 < -32767 else 32767 if r5 > 32767 else r5) & 0xFFFF])
+            hal.dpm_write(dm.FORCE_SEQ, [seq])
+            hal.dpm_sem_release(dm.SEM_FORCE)
+        else:
+            self.sem_busy += 1
         self.pause_check = check
         status = self.status_word(power)
-        hal.dpm_write(dm.SP_STATUS, [status, _w16(self._stop_threshold_raw),
-                                     self.samples & 0xFFFF])
-        self.nmt.tick()
+        if status != self._status_written:
+            self._status_written = status
+            hal.dpm_write(dm.SP_STATUS, [status, _w16(self._stop_threshold_raw),
+                                         self.samples & 0xFFFF])
+        else:  # status and stop threshold already hold these values
+            hal.dpm_write(dm.SP_HEARTBEAT, [self.samples & 0xFFFF])
+        self.nmt.tick(now)
 
     def on_frame(self, can_id: int, data: bytes) -> None:
         if can_id == cm.SYNC_ID:
@@ -208,22 +260,6 @@ class SafetyFirmware:
                 | (dm.STATUS_GUARD if self.guard else 0)
                 | (dm.STATUS_ENC_MISMATCH if self.mismatch else 0)
                 | (dm.STATUS_PAUSE_CHECK if self.pause_check else 0))
-
-    def _publish(self, counts: tuple[int, ...], f: tuple[float, ...], now: int) -> None:
-        hal = self.hal
-        if not hal.dpm_sem_request(dm.SEM_FORCE):
-            self.sem_busy += 1
-            return
-        self.seq = (self.seq + 1) & 0xFFFF
-        t_us = (now // 1000) & 0xFFFF_FFFF
-        ft = [max(-32767, min(32767, round(f[i] / dm.FORCE_SCALE_N))) for i in range(3)]
-        ft += [max(-32767, min(32767, round(f[i] / dm.TORQUE_SCALE_NM))) for i in range(3, 6)]
-        # Seqlock order: trailing copy first, data, leading sequence word last (dpm_map.py).
-        hal.dpm_write(dm.FORCE_SEQ_END, [self.seq])
-        hal.dpm_write(dm.FORCE_T_LO, [t_us & 0xFFFF, t_us >> 16]
-                      + [_w16(c) for c in counts] + [_w16(v) for v in ft])
-        hal.dpm_write(dm.FORCE_SEQ, [self.seq])
-        hal.dpm_sem_release(dm.SEM_FORCE)
 
     def _watchdog(self, pc_hb: int, now: int) -> None:
         if pc_hb != self._pc_hb:
@@ -258,47 +294,54 @@ class SafetyFirmware:
 
     def _on_sync(self) -> None:
         hal = self.hal
+        enc_raw, enc_counts, red_pos = self._enc_raw, self._enc_counts, self.red_pos
+        cpu = self.cfg.redundant_counts_per_unit
         for i in range(5):
             raw = hal.read_redundant_encoder(i)
-            d = ((raw - self._enc_raw[i] + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
-            self._enc_raw[i] = raw
-            self._enc_counts[i] += d
-            self.red_pos[i] = self._enc_counts[i] / self.cfg.redundant_counts_per_unit[i]
-        for n, k in self._silent.items():
+            d = ((raw - enc_raw[i] + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+            enc_raw[i] = raw
+            enc_counts[i] += d
+            red_pos[i] = enc_counts[i] / cpu[i]
+        silent = self._silent
+        limit = self.cfg.acc_silent_syncs
+        for n, k in silent.items():
             if k >= 0:
-                self._silent[n] = k + 1
-                if k + 1 > self.cfg.acc_silent_syncs and not self.mismatch:
+                silent[n] = k + 1
+                if k + 1 > limit and not self.mismatch:
                     self._flag_mismatch(0xFF, f"{cm.NODE_NAMES[n]} silent")
-        if not self.nmt.operational:
+        if self.nmt.state != _OPERATIONAL:
             return
-        rp = [round(self.red_pos[i] / cm.KIND_SCALE[cm.AXIS_KIND[cm.AXES[i]]])
-              for i in range(5)]
-        hal.can_send(cm.TPDO_BASE[0] + self.cfg.node_id, self._enc_a.pack(rp[0], rp[1]))
-        hal.can_send(cm.TPDO_BASE[1] + self.cfg.node_id, self._enc_b.pack(rp[2], rp[3]))
+        sc = _AXIS_SCALE
+        rp0, rp1, rp2, rp3, rp4 = (round(red_pos[0] / sc[0]), round(red_pos[1] / sc[1]),
+                                   round(red_pos[2] / sc[2]), round(red_pos[3] / sc[3]),
+                                   round(red_pos[4] / sc[4]))
+        node = self.cfg.node_id
+        hal.can_send(cm.TPDO_BASE[0] + node, self._enc_a.pack(rp0, rp1))
+        hal.can_send(cm.TPDO_BASE[1] + node, self._enc_b.pack(rp2, rp3))
         power = hal.power_sensed()
-        hal.can_send(cm.TPDO_BASE[2] + self.cfg.node_id, self._status_codec.pack(
-            rp[4], self.pause, self.stop, self.permit, power, self.mismatch, self.pause_check,
+        hal.can_send(cm.TPDO_BASE[2] + node, self._status_codec.pack(
+            rp4, self.pause, self.stop, self.permit, power, self.mismatch, self.pause_check,
             min(0xFFFF, round(self.force_mag_n / 0.01)), self.seq & 0xFF))
 
     def _cross_check(self, can_id: int, data: bytes) -> None:
         node = can_id - cm.TPDO_BASE[0]
         self._silent[node] = 0
         raw = self._pos_codecs[can_id].unpack(bytes(data))
-        for name, r in zip(_ACC_POS_AXES[can_id], raw, strict=False):
-            i = cm.AXES.index(name)
-            primary = r * cm.KIND_SCALE[cm.AXIS_KIND[name]]
-            diff = primary - self.red_pos[i]
-            if abs(diff) > self.cfg.enc_tolerance[i]:
-                self._bad[i] += 1
+        cfg = self.cfg
+        tol, bad, red_pos = cfg.enc_tolerance, self._bad, self.red_pos
+        for (name, i, scale), r in zip(_ACC_POS_CHECK[can_id], raw, strict=False):
+            diff = r * scale - red_pos[i]
+            if abs(diff) > tol[i]:
+                bad[i] += 1
                 self._good_all = 0
-                if self._bad[i] >= self.cfg.mismatch_count and not self.mismatch:
+                if bad[i] >= cfg.mismatch_count and not self.mismatch:
                     self._flag_mismatch(i, name, diff)
             else:
-                self._bad[i] = 0
+                bad[i] = 0
                 self._good_all += 1
         # A latched mismatch clears only with power off and a clean check on every axis, so
         # the robot cannot be re-powered around a failed encoder.
-        if (self.mismatch and self._good_all >= 5 * self.cfg.mismatch_count
+        if (self.mismatch and self._good_all >= 5 * cfg.mismatch_count
                 and not self.hal.power_sensed()):
             self.mismatch = False
             self.hal.report("encoder_mismatch_cleared")
