@@ -236,9 +236,12 @@ class AccFirmware:
     def on_tick(self) -> None:
         """Servo interrupt.
 
-        The hot path of the whole system (1 kHz per card): every HAL method is called at most
-        once per channel, configuration lives in `_Channel` slots, nothing is allocated, and a
-        DAC write is skipped when the counts equal the last ones written (the DAC holds them).
+        The hot path of the whole system (1 kHz per card), written flat: every HAL method is
+        called at most once per channel, configuration lives in `_Channel` slots, nothing is
+        allocated, and a DAC write is skipped when the counts equal the last ones written (the
+        DAC holds them).  Per channel: encoder (as `_read`), activation, then the spindle's
+        open-loop command (`_dac`) or the position loop: reference (as `_ref`), fault checks,
+        control law, conditional integration, DAC.
         """
         hal = self.hal
         now = hal.now_ns()
@@ -247,10 +250,13 @@ class AccFirmware:
         nmt = self.nmt
         operational = nmt.state == _OPERATIONAL
         tick_s = self._tick_s
+        extrap = self.cfg.extrapolate_max_ns
+        lim = self.cfg.dac_volts
+        dac_per_volt = self._dac_per_volt
         i = 0
         for c in self.ch:
             cpu = c.cpu
-            if cpu:  # encoder read (_read, inlined)
+            if cpu:
                 raw = hal.read_encoder(i)
                 d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
                 c.last_raw = raw
@@ -261,11 +267,51 @@ class AccFirmware:
             want = c.enable_req and power and operational and c.faults == 0
             if want != c.active:
                 self._activate(i, c, want, now)
-            if c.active:
-                if c.is_rpm:
-                    self._dac(i, c, c.rpm_cmd * c.inv_tpv)
+            if not c.active:
+                i += 1
+                continue
+            if c.is_rpm:
+                self._dac(i, c, c.rpm_cmd * c.inv_tpv)
+                i += 1
+                continue
+            v = c.v
+            t_hold = c.t_end + extrap
+            if now <= t_hold:
+                ref = c.p0 + v * (now - c.t0) * 1e-9
+                vref = v
+            else:
+                ref = c.p0 + v * (t_hold - c.t0) * 1e-9
+                vref = 0.0
+            pos = c.pos
+            e = ref - pos
+            vel = c.vel
+            if abs(e) > c.ferr_limit:
+                self._fault(i, c, FAULT_FOLLOWING, e)
+            elif not c.limit_min <= pos <= c.limit_max:
+                self._fault(i, c, FAULT_LIMIT, pos)
+            elif abs(vel) > c.v_trip:
+                self._fault(i, c, FAULT_AMP, vel)
+            else:
+                a_ff = c.a_ff if vref != 0.0 else 0.0
+                volts = (c.inertia * a_ff + c.kp * e + c.kd * (vref - vel) + c.ki * c.integ
+                         + c.gravity) * c.inv_tpv
+                # Conditional integration: stop integrating while the DAC is saturated in the
+                # direction the error would push it (no windup against the amplifier limit).
+                if volts >= lim:
+                    if not e > 0.0:
+                        c.integ += e * tick_s
+                    volts = lim
+                elif volts <= -lim:
+                    if not e < 0.0:
+                        c.integ += e * tick_s
+                    volts = -lim
                 else:
-                    self._servo(i, c, now)
+                    c.integ += e * tick_s
+                c.volts = volts
+                counts = round(volts * dac_per_volt)
+                if counts != c.dac:
+                    c.dac = counts
+                    hal.write_dac(i, counts)
             i += 1
         nmt.tick(now)
 
@@ -300,51 +346,6 @@ class AccFirmware:
         if t <= c.t_end + self.cfg.extrapolate_max_ns:
             return c.p0 + c.v * (t - c.t0) * 1e-9, c.v
         return c.p0 + c.v * (c.t_end + self.cfg.extrapolate_max_ns - c.t0) * 1e-9, 0.0
-
-    def _servo(self, i: int, c: _Channel, now: int) -> None:
-        # Reference (_ref, inlined).
-        v = c.v
-        t_hold = c.t_end + self.cfg.extrapolate_max_ns
-        if now <= t_hold:
-            ref = c.p0 + v * (now - c.t0) * 1e-9
-            vref = v
-        else:
-            ref = c.p0 + v * (t_hold - c.t0) * 1e-9
-            vref = 0.0
-        pos = c.pos
-        e = ref - pos
-        if abs(e) > c.ferr_limit:
-            self._fault(i, c, FAULT_FOLLOWING, e)
-            return
-        if not c.limit_min <= pos <= c.limit_max:
-            self._fault(i, c, FAULT_LIMIT, pos)
-            return
-        vel = c.vel
-        if abs(vel) > c.v_trip:
-            self._fault(i, c, FAULT_AMP, vel)
-            return
-        a_ff = c.a_ff if vref != 0.0 else 0.0
-        u = (c.inertia * a_ff + c.kp * e + c.kd * (vref - vel) + c.ki * c.integ + c.gravity)
-        volts = u * c.inv_tpv
-        # Conditional integration: stop integrating while the DAC is saturated in the
-        # direction the error would push it (no windup against the amplifier limit).
-        lim = self.cfg.dac_volts
-        if volts >= lim:
-            if not e > 0.0:
-                c.integ += e * self._tick_s
-            volts = lim
-        elif volts <= -lim:
-            if not e < 0.0:
-                c.integ += e * self._tick_s
-            volts = -lim
-        else:
-            c.integ += e * self._tick_s
-        # DAC (_dac, inlined).
-        c.volts = volts
-        counts = round(volts * self._dac_per_volt)
-        if counts != c.dac:
-            c.dac = counts
-            self.hal.write_dac(i, counts)
 
     def _dac(self, i: int, c: _Channel, volts: float) -> None:
         lim = self.cfg.dac_volts
