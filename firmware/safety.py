@@ -22,6 +22,25 @@ from dataclasses import dataclass
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
+from firmware.dpm_map import (
+    CONTROL_CLEAR_PAUSE,
+    CONTROL_GUARD_ENABLE,
+    CONTROL_PAUSE_CHECK,
+    FORCE_SEQ,
+    FORCE_SEQ_END,
+    FORCE_T_LO,
+    PC_PAUSE_THRESHOLD,
+    SEM_FORCE,
+    SP_HEARTBEAT,
+    SP_STATUS,
+    STATUS_ENC_MISMATCH,
+    STATUS_GUARD,
+    STATUS_PAUSE,
+    STATUS_PAUSE_CHECK,
+    STATUS_PERMIT,
+    STATUS_POWER,
+    STATUS_STOP,
+)
 
 LBF_N = 4.4482216152605  # newtons per pound-force
 
@@ -185,7 +204,7 @@ class SafetyFirmware:
         self._have_sample = True
 
         # What the PC wrote: thresholds, control bits, its heartbeat (one block read).
-        pause_raw, guard_raw, control, pc_hb = hal.dpm_read(dm.PC_PAUSE_THRESHOLD, 4)
+        pause_raw, guard_raw, control, pc_hb = hal.dpm_read(PC_PAUSE_THRESHOLD, 4)
         if pc_hb != self._pc_hb or self._pc_hb_ns:  # else: unchanged and not armed yet
             self._watchdog(pc_hb, now)
         # Relay permit (_update_permit, inlined).
@@ -197,30 +216,30 @@ class SafetyFirmware:
             hal.set_relay_permit(ok)
             hal.report("relay_permit", on=ok)
         pause_th = pause_raw * _FORCE_SCALE_N if pause_raw else cfg.pause_threshold_default_n
-        check = bool(control & dm.CONTROL_PAUSE_CHECK)
-        clear = bool(control & dm.CONTROL_CLEAR_PAUSE)
+        check = bool(control & CONTROL_PAUSE_CHECK)
+        clear = bool(control & CONTROL_CLEAR_PAUSE)
         if clear and not self._clear_prev:
             self.pause = False
         self._clear_prev = clear
         if check and mag > pause_th and not self.pause:
             self.pause = True
             hal.report("force_pause", force_n=mag, threshold_n=pause_th)
-        if control & dm.CONTROL_GUARD_ENABLE and guard_raw:
+        if control & CONTROL_GUARD_ENABLE and guard_raw:
             if mag > guard_raw * _FORCE_SCALE_N:
                 self.guard = True
         else:
             self.guard = False
 
         # Force block (_publish, inlined) under the semaphore.
-        if hal.dpm_sem_request(dm.SEM_FORCE):
+        if hal.dpm_sem_request(SEM_FORCE):
             seq = self.seq = (self.seq + 1) & 0xFFFF
             t_us = (now // 1000) & 0xFFFF_FFFF
             fs, ts = _FORCE_SCALE_N, _TORQUE_SCALE_NM
             r0, r1, r2 = round(f0 / fs), round(f1 / fs), round(f2 / fs)
             r3, r4, r5 = round(f[3] / ts), round(f[4] / ts), round(f[5] / ts)
             # Seqlock order: trailing copy first, data, leading sequence word last (dpm_map.py).
-            hal.dpm_write(dm.FORCE_SEQ_END, [seq])
-            hal.dpm_write(dm.FORCE_T_LO, [
+            hal.dpm_write(FORCE_SEQ_END, [seq])
+            hal.dpm_write(FORCE_T_LO, [
                 t_us & 0xFFFF, t_us >> 16,
                 n0 & 0xFFFF, n1 & 0xFFFF, n2 & 0xFFFF, n3 & 0xFFFF, n4 & 0xFFFF, n5 & 0xFFFF,
                 (-32767 if r0 < -32767 else 32767 if r0 > 32767 else r0) & 0xFFFF,
@@ -229,18 +248,22 @@ class SafetyFirmware:
                 (-32767 if r3 < -32767 else 32767 if r3 > 32767 else r3) & 0xFFFF,
                 (-32767 if r4 < -32767 else 32767 if r4 > 32767 else r4) & 0xFFFF,
                 (-32767 if r5 < -32767 else 32767 if r5 > 32767 else r5) & 0xFFFF])
-            hal.dpm_write(dm.FORCE_SEQ, [seq])
-            hal.dpm_sem_release(dm.SEM_FORCE)
+            hal.dpm_write(FORCE_SEQ, [seq])
+            hal.dpm_sem_release(SEM_FORCE)
         else:
             self.sem_busy += 1
         self.pause_check = check
-        status = self.status_word(power)
+        status = ((STATUS_PAUSE if self.pause else 0) | (STATUS_STOP if self.stop else 0)
+                  | (STATUS_PERMIT if ok else 0) | (STATUS_POWER if power else 0)
+                  | (STATUS_GUARD if self.guard else 0)
+                  | (STATUS_ENC_MISMATCH if self.mismatch else 0)
+                  | (STATUS_PAUSE_CHECK if check else 0))  # status_word(power), inlined
         if status != self._status_written:
             self._status_written = status
-            hal.dpm_write(dm.SP_STATUS, [status, _w16(self._stop_threshold_raw),
+            hal.dpm_write(SP_STATUS, [status, _w16(self._stop_threshold_raw),
                                          self.samples & 0xFFFF])
         else:  # status and stop threshold already hold these values
-            hal.dpm_write(dm.SP_HEARTBEAT, [self.samples & 0xFFFF])
+            hal.dpm_write(SP_HEARTBEAT, [self.samples & 0xFFFF])
         self.nmt.tick(now)
 
     def on_frame(self, can_id: int, data: bytes) -> None:
@@ -255,11 +278,11 @@ class SafetyFirmware:
     # -- pieces ------------------------------------------------------------------------------
     def status_word(self, power: bool) -> int:
         """SP_STATUS bits (dpm_map.STATUS_*)."""
-        return ((dm.STATUS_PAUSE if self.pause else 0) | (dm.STATUS_STOP if self.stop else 0)
-                | (dm.STATUS_PERMIT if self.permit else 0) | (dm.STATUS_POWER if power else 0)
-                | (dm.STATUS_GUARD if self.guard else 0)
-                | (dm.STATUS_ENC_MISMATCH if self.mismatch else 0)
-                | (dm.STATUS_PAUSE_CHECK if self.pause_check else 0))
+        return ((STATUS_PAUSE if self.pause else 0) | (STATUS_STOP if self.stop else 0)
+                | (STATUS_PERMIT if self.permit else 0) | (STATUS_POWER if power else 0)
+                | (STATUS_GUARD if self.guard else 0)
+                | (STATUS_ENC_MISMATCH if self.mismatch else 0)
+                | (STATUS_PAUSE_CHECK if self.pause_check else 0))
 
     def _watchdog(self, pc_hb: int, now: int) -> None:
         if pc_hb != self._pc_hb:
