@@ -205,8 +205,10 @@ class SafetyFirmware:
 
         # What the PC wrote: thresholds, control bits, its heartbeat (one block read).
         pause_raw, guard_raw, control, pc_hb = hal.dpm_read(PC_PAUSE_THRESHOLD, 4)
-        if pc_hb != self._pc_hb or self._pc_hb_ns:  # else: unchanged and not armed yet
-            self._watchdog(pc_hb, now)
+        wd_ns = cfg.pc_watchdog_ns
+        if pc_hb != self._pc_hb or (wd_ns and self._pc_hb_ns and not self.pc_watchdog_expired
+                                    and now - self._pc_hb_ns > wd_ns):
+            self._watchdog(pc_hb, now)  # changed, or armed and silent too long
         # Relay permit (_update_permit, inlined).
         ok = (mag < stop_th
               and not (self.mismatch and cfg.mismatch_trips_relay)
