@@ -2,10 +2,15 @@
 
 Primitives can be added and removed at run time (an obstacle appears).  Queries go through
 `candidates`, a bounding-box filter, so the cost of a step in free space is a few comparisons
-per primitive.
+per primitive.  `scan` also returns the clearance: how far the sphere may move (in any
+coordinate) before any candidate can appear, which lets the plant skip the query entirely while
+the tool stays inside that cube.  `version` changes whenever the set of primitives (or the bone)
+changes, which invalidates such a cached clearance.
 """
 
 from __future__ import annotations
+
+import math
 
 from plant.bone import Bone
 from plant.config import PlantConfig
@@ -22,10 +27,21 @@ class Environment:
     def __init__(self) -> None:
         self.primitives: dict[str, Primitive] = {}
         self.probe_only: set[str] = set()
-        self.bone: Bone | None = None
+        self.version = 0
+        self._bone: Bone | None = None
         self.pins: list[Pin] = []
         self._list: list[tuple[float, float, float, float, float, float, Primitive, bool]] = []
-        self._planes: list[tuple[float, float, float, float, Primitive, bool]] = []
+        self._planes: list[tuple[float, float, float, float, Primitive, bool, float]] = []
+
+    @property
+    def bone(self) -> Bone | None:
+        """The voxel bone (cutting model), or None."""
+        return self._bone
+
+    @bone.setter
+    def bone(self, b: Bone | None) -> None:
+        self._bone = b
+        self.version += 1
 
     def add(self, prim: Primitive, probe_only: bool = False) -> None:
         """Add (or replace) a primitive by its name."""
@@ -44,8 +60,11 @@ class Environment:
 
     def _rebuild(self) -> None:
         m = BBOX_MARGIN_M
-        # Planes have unbounded boxes: test their distance instead.
-        self._planes = [(p.nx, p.ny, p.nz, p.d + m, p, n in self.probe_only)
+        self.version += 1
+        # Planes have unbounded boxes: test their distance instead.  The last field is the
+        # normal's 1-norm: a move of at most e per coordinate changes n.p by at most |n|_1 e.
+        self._planes = [(p.nx, p.ny, p.nz, p.d + m, p, n in self.probe_only,
+                         abs(p.nx) + abs(p.ny) + abs(p.nz))
                         for n, p in self.primitives.items() if isinstance(p, Plane)]
         self._list = [(p.bbox[0] - m, p.bbox[1] - m, p.bbox[2] - m,
                        p.bbox[3] + m, p.bbox[4] + m, p.bbox[5] + m, p, n in self.probe_only)
@@ -55,7 +74,7 @@ class Environment:
                    cutter: bool) -> list[Primitive]:
         """Primitives whose (inflated) bounding box contains the sphere."""
         out = []
-        for nx, ny, nz, d, p, probe_only in self._planes:
+        for nx, ny, nz, d, p, probe_only, _ in self._planes:
             if nx * x + ny * y + nz * z - r < d and not (cutter and probe_only):
                 out.append(p)
         for x0, y0, z0, x1, y1, z1, p, probe_only in self._list:
@@ -66,6 +85,35 @@ class Environment:
                 continue
             out.append(p)
         return out
+
+    def scan(self, x: float, y: float, z: float, r: float,
+             cutter: bool) -> tuple[list[Primitive], float]:
+        """`candidates`, plus the clearance: while the sphere centre moves by less than it in
+        every coordinate, the candidate list stays empty (meaningful only when it is empty)."""
+        out = []
+        clear = math.inf
+        for nx, ny, nz, d, p, probe_only, n1 in self._planes:
+            if cutter and probe_only:
+                continue
+            s = nx * x + ny * y + nz * z - r
+            if s < d:
+                out.append(p)
+            else:
+                s = (s - d) / n1
+                if s < clear:
+                    clear = s
+        for x0, y0, z0, x1, y1, z1, p, probe_only in self._list:
+            if cutter and probe_only:
+                continue
+            if (x + r < x0 or x - r > x1 or y + r < y0 or y - r > y1
+                    or z + r < z0 or z - r > z1):
+                g = max(x0 - (x + r), (x - r) - x1, y0 - (y + r), (y - r) - y1,
+                        z0 - (z + r), (z - r) - z1)
+                if g < clear:
+                    clear = g
+                continue
+            out.append(p)
+        return out, clear
 
 
 def retractor(name: str = "retractor", centre_m: tuple[float, float, float] = (0.56, 0.0, 0.13),

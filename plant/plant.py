@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,6 +31,12 @@ from plant.sensors import rotation_xyz, tool_compliance_flange
 
 _CUT_UPDATE_M = 5.0e-5     # re-evaluate burr engagement after this much burr travel
 _CUT_LOOKAHEAD_M = 5.0e-4  # engagement is sampled on a shell this far outside the burr
+_CLEAR_SAFETY_M = 1.0e-9   # rounding guard on the cached free-space clearance
+_NOISE_BLOCK = 512         # force-sensor noise drawn this many 6-samples at a time
+
+_sin = math.sin
+_cos = math.cos
+_tuple_new = tuple.__new__
 
 
 def _solve3(a00: float, a01: float, a02: float, a10: float, a11: float, a12: float,
@@ -86,6 +93,23 @@ class Truth:
     brakes: tuple[bool, ...]
 
 
+class Probe(NamedTuple):
+    """Cheap ground-truth sample (`Plant.probe()`), for oracles sampling at high rate."""
+
+    tip_x_m: float               # true tool point (sphere centre), base frame, as Truth.tip_m
+    tip_y_m: float
+    tip_z_m: float
+    yaw_rad: float               # q0 + q1 + q3
+    pitch_rad: float             # q4
+    contact_force_n: float       # magnitude of Truth.contact_force_n (contacts + cutting)
+    q0: float                    # output-shaft positions (rad, m), as Truth.q
+    q1: float
+    q2: float
+    q3: float
+    q4: float
+    power: bool                  # the amplifier power rail
+
+
 class Plant:
     """Continuous-time physics with `advance_to(t_ns)`; inputs are zero-order held."""
 
@@ -103,6 +127,9 @@ class Plant:
         self._s_off = np.asarray(sc.offset_v, dtype=float)
         self._s_noise = np.asarray(sc.noise_std_v, dtype=float)
         self._s_sat = sc.saturation_v
+        self._s_gain_t = tuple(float(x) for x in sc.volts_per_unit)
+        self._s_off_t = tuple(float(x) for x in sc.offset_v)
+        self._s_noise_t = tuple(float(x) for x in sc.noise_std_v)
         js = cfg.joints
         self._k = [j.stiffness for j in js]
         self._c = [j.damping for j in js]
@@ -117,6 +144,15 @@ class Plant:
         self._mcpu = [j.motor_counts_per_unit for j in js]
         self._ocpu = [j.output_counts_per_unit for j in js]
         self._trans = [j.transmission for j in js]
+        # flat per-axis constants for the unrolled step: (k, c, Jm, visc) x 5
+        self._jconst = tuple(x for j in range(5) for x in (self._k[j], self._c[j], self._bm[j],
+                                                           self._visc[j]))
+        self._stops = tuple(x for j in range(5) for x in (self._lo[j], self._hi[j]))
+        self._amp_const = [(j.current_limit_a, j.amps_per_volt, j.torque_constant_nm_per_a,
+                            j.transmission) for j in js[:5]]
+        self._max_step_s = cfg.max_step_s
+        self._noise: list[float] = []
+        self._noise_i = 0
         lk = cfg.links
         g = cfg.gravity_mps2
         self._m_z = js[Z].output_inertia
@@ -131,7 +167,9 @@ class Plant:
         self._id = lk.i2_kgm2 + lk.m2_kg * lk.lc2_m ** 2
         # inputs
         self._volts = [0.0] * 6
+        self._vraw = [0.0] * 6           # last requested volts (before clipping)
         self._enable = [False] * 6
+        self._spin_target = 0.0
         self._power = False
         self._amp = [0.0] * 5
         self._fcap = [0.0] * 5
@@ -146,6 +184,8 @@ class Plant:
         self._hand_c = cfg.hand.damping_n_s_per_m
         self._hand_max = cfg.hand.max_force_n
         self._rig = (0.0, 0.0, 0.0)
+        self._ext_on = False              # hand or rig force acting: never a free step
+        self._pins_cache: tuple | None = None
         # spindle
         self._rpm = 0.0
         self._removed_m3 = 0.0
@@ -178,6 +218,8 @@ class Plant:
         self._cut_eval_at = (1e9, 1e9, 1e9)
         self._cut_removed_at = (1e9, 1e9, 1e9)
         self._rcache_key = (1e9, 1e9)
+        self._dirty = False               # a non-free step may have left contact state
+        self._clear = -1.0                # cached free-space clearance (invalid)
         self._geom()
 
     def select_tool(self, name: str) -> None:
@@ -194,6 +236,8 @@ class Plant:
         self._anchors = {}
         self._delta = (0.0, 0.0, 0.0)
         self._cut_node = None
+        self._clear = -1.0
+        self._dirty = True
         if hasattr(self, "_q"):
             self._geom()
 
@@ -205,7 +249,11 @@ class Plant:
     # ------------------------------------------------------------------ inputs
     def set_amp_input(self, axis: int, volts: float) -> None:
         """Amplifier command of axis 0..4 (current mode) or 5 (spindle, velocity mode)."""
-        self._volts[axis] = max(-10.0, min(10.0, float(volts)))
+        v = float(volts)
+        if v == self._vraw[axis]:
+            return                        # zero-order hold: nothing changed
+        self._vraw[axis] = v
+        self._volts[axis] = max(-10.0, min(10.0, v))
         self._update_amp(axis)
 
     def set_amp_enable(self, axis: int, on: bool) -> None:
@@ -228,13 +276,18 @@ class Plant:
 
     def _update_amp(self, axis: int) -> None:
         if axis == SPINDLE:
+            target = 0.0
+            if self._power and self._enable[SPINDLE]:
+                sp_cfg = self.cfg.spindle
+                target = max(-sp_cfg.max_rpm, min(sp_cfg.max_rpm,
+                                                  self._volts[SPINDLE] * sp_cfg.rpm_per_volt))
+            self._spin_target = target
             return
-        j = self.cfg.joints[axis]
         live = self._power and self._enable[axis]
         if live:
-            amps = max(-j.current_limit_a, min(j.current_limit_a,
-                                               j.amps_per_volt * self._volts[axis]))
-            self._amp[axis] = amps * j.torque_constant_nm_per_a / j.transmission
+            ilim, apv, kt, trans = self._amp_const[axis]
+            amps = max(-ilim, min(ilim, apv * self._volts[axis]))
+            self._amp[axis] = amps * kt / trans
         else:
             self._amp[axis] = 0.0
         # Fail-safe brake: released only while the axis is powered and enabled.
@@ -251,10 +304,12 @@ class Plant:
             self._hand_k = float(stiffness_n_per_m)
         if damping_n_s_per_m is not None:
             self._hand_c = float(damping_n_s_per_m)
+        self._ext_on = self._hand_on or bool(self._rig[0] or self._rig[1] or self._rig[2])
 
     def set_tool_force(self, force_n: tuple[float, float, float]) -> None:
         """Test rig: a constant force (base frame) on the tool point, e.g. a hung weight."""
         self._rig = tuple(float(c) for c in force_n)  # type: ignore[assignment]
+        self._ext_on = self._hand_on or bool(self._rig[0] or self._rig[1] or self._rig[2])
 
     def add_primitive(self, prim: Primitive, probe_only: bool = False) -> None:
         """An obstacle appears (or any primitive is added/replaced by name)."""
@@ -284,10 +339,14 @@ class Plant:
                 raise ValueError(f"advance_to({t_ns}) is before the plant time {self._t_ns}")
             return
         dt = dt_ns * 1e-9
-        n = math.ceil(dt / self.cfg.max_step_s - 1e-9)
-        h = dt / n
-        for _ in range(n):
-            self._step(h)
+        n = math.ceil(dt / self._max_step_s - 1e-9)
+        if n == 1:
+            self._step(dt / n)
+        else:
+            h = dt / n
+            step = self._step
+            for _ in range(n):
+                step(h)
         self._t_ns = t_ns
 
     # ------------------------------------------------------------------ sensors
@@ -305,6 +364,8 @@ class Plant:
         Quasi-static tool: that is the external force on the tool plus its weight, with the
         moments of both about the sensor origin.
         """
+        if self._stale:
+            self._geom()
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rs()
         mt = self._tool.mass_kg
         fx, fy, fz = self._ftot
@@ -347,24 +408,55 @@ class Plant:
         return (cf * cp * c0 + sf * c1 - cf * sp * c2, sf * cp * c0 - cf * c1 - sf * sp * c2,
                 -sp * c0 - cp * c2)
 
-    def force_sensor_volts(self) -> np.ndarray:
-        """The six analog outputs: gain * load + offset + noise, clipped at saturation."""
-        v = np.array(self.sensor_wrench())
-        v *= self._s_gain
-        v += self._s_off
-        v += self.rng.standard_normal(6) * self._s_noise
-        return np.clip(v, -self._s_sat, self._s_sat, out=v)
+    def force_sensor_volts(self) -> tuple[float, ...]:
+        """The six analog outputs: gain * load + offset + noise, clipped at saturation.
+
+        A tuple of 6 floats (plain floats: cheaper than numpy on six numbers).  The noise is
+        drawn from `rng` in blocks; the sequence of values is the same as drawing 6 per call.
+        """
+        w0, w1, w2, w3, w4, w5 = self.sensor_wrench()
+        i = self._noise_i
+        nz = self._noise
+        if i >= len(nz):
+            nz = self._noise = self.rng.standard_normal(6 * _NOISE_BLOCK).tolist()
+            i = 0
+        self._noise_i = i + 6
+        g0, g1, g2, g3, g4, g5 = self._s_gain_t
+        o0, o1, o2, o3, o4, o5 = self._s_off_t
+        s0, s1, s2, s3, s4, s5 = self._s_noise_t
+        out = [w0 * g0 + o0 + nz[i] * s0, w1 * g1 + o1 + nz[i + 1] * s1,
+               w2 * g2 + o2 + nz[i + 2] * s2, w3 * g3 + o3 + nz[i + 3] * s3,
+               w4 * g4 + o4 + nz[i + 4] * s4, w5 * g5 + o5 + nz[i + 5] * s5]
+        sat = self._s_sat
+        for k in range(6):
+            x = out[k]
+            if x > sat:
+                out[k] = sat
+            elif x < -sat:
+                out[k] = -sat
+        return tuple(out)
 
     def spindle_rpm(self) -> float:
         """Spindle speed (for the spindle amplifier's tachometer output)."""
         return self._rpm
 
     # ------------------------------------------------------------------ truth
+    def _pin_points(self) -> tuple[tuple, tuple]:
+        """Pin socket mouths and seated-ball centres (cached until the environment changes)."""
+        c = self._pins_cache
+        ver = self.env.version
+        if c is None or c[0] != ver:
+            rb = self.cfg.tool("ball_probe").radius_m
+            sockets = tuple(p.axis_point() for p in self.env.pins)
+            seats = tuple((p.cx, p.cy, p.z0 + p.seat_height(rb)) for p in self.env.pins)
+            c = self._pins_cache = (ver, sockets, seats)
+        return c[1], c[2]
+
     def truth(self) -> Truth:
         """Snapshot of the true physical state."""
-        sockets = tuple(p.axis_point() for p in self.env.pins)
-        seats = tuple((p.cx, p.cy, p.z0 + p.seat_height(self.cfg.tool("ball_probe").radius_m))
-                      for p in self.env.pins)
+        if self._stale:
+            self._geom()
+        sockets, seats = self._pin_points()
         return Truth(
             t_s=self._t_ns * 1e-9, q=tuple(self._q), qd=tuple(self._v),
             motor_q=tuple(self._xm), motor_qd=tuple(self._vm),
@@ -381,14 +473,42 @@ class Plant:
             spindle_rpm=self._rpm, power=self._power,
             brakes=tuple(self._fcap[i] > self._coul[i] for i in range(5)))
 
+    def probe(self) -> Probe:
+        """Cheap subset of `truth()` for high-rate oracles: a `Probe` named tuple
+        (tip_x_m, tip_y_m, tip_z_m, yaw_rad, pitch_rad, contact_force_n, q0..q4, power).
+
+        Same values as truth().tip_m, .yaw_rad, .pitch_rad, |.contact_force_n|, .q, .power.
+        """
+        q0, q1, q2, q3, q4 = self._q
+        d0, d1, d2 = self._delta
+        if self._stale:
+            # only the tool point is needed: the rigid point plus the end-effector deflection
+            s1, c1 = _sin(q0), _cos(q0)
+            a12 = q0 + q1
+            s12, c12 = _sin(a12), _cos(a12)
+            phi = a12 + q3
+            sf, cf = _sin(phi), _cos(phi)
+            sp, cp = _sin(q4), _cos(q4)
+            tx, ty, tz = self._toff
+            tipx = self._l1 * c1 + self._l2 * c12 + (cf * cp * tx + sf * ty - cf * sp * tz) + d0
+            tipy = self._l1 * s1 + self._l2 * s12 + (sf * cp * tx - cf * ty - sf * sp * tz) + d1
+            tipz = q2 + (-sp * tx - cp * tz) + d2
+        else:
+            tipx, tipy, tipz = self._tip
+        fx, fy, fz = self._fenv
+        return _tuple_new(Probe, (tipx, tipy, tipz, q0 + q1 + q3, q4,
+                                  math.sqrt(fx * fx + fy * fy + fz * fz),
+                                  q0, q1, q2, q3, q4, self._power))
+
     def bone_swept(self) -> list[tuple[float, float, float, float]]:
         """Swept-sphere record of the cutter (x, y, z, radius), for overcut checks."""
         return list(self.env.bone.swept) if self.env.bone is not None else []
 
     # ------------------------------------------------------------------ physics
     def _geom(self) -> None:
-        """Kinematics of the current state, cached for the next step, the sensors and truth:
-        trig of the joint angles, the lever R t, the rigid tool point and the true tip."""
+        """Kinematics of the current state, cached for the sensors and truth (computed lazily
+        after a step): trig of the joint angles, the lever R t, the rigid tool point and the
+        true tip.  `_step` computes the same quantities itself, from the same formulas."""
         t1, t2, zq, roll, pitch = self._q
         s1, c1 = math.sin(t1), math.cos(t1)
         a12 = t1 + t2
@@ -407,9 +527,12 @@ class Plant:
         self._p0 = (wx + rtx, wy + rty, zq + rtz)
         d = self._delta
         self._tip = (wx + rtx + d[0], wy + rty + d[1], zq + rtz + d[2])
+        self._stale = False
 
     @property
     def _R(self) -> tuple[tuple[float, float, float], ...]:
+        if self._stale:
+            self._geom()
         g = self._g
         return kinematics.flange_rotation(g[4], self._q[PITCH])
 
@@ -426,29 +549,80 @@ class Plant:
         self._rcache_key = (phi, pitch)
         return self._cbase
 
-    def _step(self, h: float) -> None:
-        q = self._q
-        v = self._v
-        xm = self._xm
-        vm = self._vm
-        s1, c1, s12, c12, phi, sf, cf, sp, cp, rtx, rty, rtz = self._g
-        t2, pitch = q[1], q[4]
-        l1, l2 = self._l1, self._l2
-        tx, ty, tz = self._toff
-        p0x, p0y, p0z = self._p0
+    def _scan(self, p0x: float, p0y: float, p0z: float) -> tuple[list[Primitive], bool]:
+        """Contact candidates and bone engagement at the rigid tool point; when there are none,
+        cache the clearance cube within which the next steps can skip this query."""
         r = self._radius
-        cands = self.env.candidates(p0x, p0y, p0z, r, self._tool.cutter)
-        bone = self.env.bone
-        cutting = (self._tool.cutter and bone is not None
-                   and not (p0x + r + _CUT_LOOKAHEAD_M < bone.bbox[0]
-                            or p0x - r - _CUT_LOOKAHEAD_M > bone.bbox[3]
-                            or p0y + r + _CUT_LOOKAHEAD_M < bone.bbox[1]
-                            or p0y - r - _CUT_LOOKAHEAD_M > bone.bbox[4]
-                            or p0z + r + _CUT_LOOKAHEAD_M < bone.bbox[2]
-                            or p0z - r - _CUT_LOOKAHEAD_M > bone.bbox[5]))
-        rig = self._rig
-        active = cands or self._hand_on or cutting or rig[0] or rig[1] or rig[2]
+        env = self.env
+        cutter = self._tool.cutter
+        cands, clear = env.scan(p0x, p0y, p0z, r, cutter)
+        bone = env.bone
+        cutting = False
+        if cutter and bone is not None:
+            bb = bone.bbox
+            cutting = not (p0x + r + _CUT_LOOKAHEAD_M < bb[0]
+                           or p0x - r - _CUT_LOOKAHEAD_M > bb[3]
+                           or p0y + r + _CUT_LOOKAHEAD_M < bb[1]
+                           or p0y - r - _CUT_LOOKAHEAD_M > bb[4]
+                           or p0z + r + _CUT_LOOKAHEAD_M < bb[2]
+                           or p0z - r - _CUT_LOOKAHEAD_M > bb[5])
+            if not cutting:
+                ra = r + _CUT_LOOKAHEAD_M
+                gap = max(bb[0] - (p0x + ra), (p0x - ra) - bb[3], bb[1] - (p0y + ra),
+                          (p0y - ra) - bb[4], bb[2] - (p0z + ra), (p0z - ra) - bb[5])
+                if gap < clear:
+                    clear = gap
+        if cands or cutting:
+            self._clear = -1.0
+        else:
+            self._clear = clear - _CLEAR_SAFETY_M
+            self._clx, self._cly, self._clz = p0x, p0y, p0z
+            self._clear_ver = env.version
+        return cands, cutting
+
+    def _stop_torque(self, i: int, qi: float, vi: float) -> float:
+        """Hard stop (spring-damper) beyond a joint limit."""
+        lo = self._lo[i]
+        if qi < lo:
+            return self._kstop[i] * (lo - qi) - self._cstop[i] * vi
+        return self._kstop[i] * (self._hi[i] - qi) - self._cstop[i] * vi
+
+    def _step(self, h: float) -> None:
+        """One semi-implicit Euler step of length h (straight-line code: this is the hot path)."""
+        q0, q1, q2, q3, q4 = self._q
+        v0, v1, v2, v3, v4 = self._v
+        # --- kinematics of the current state (the same formulas as _geom)
+        s1 = _sin(q0)
+        c1 = _cos(q0)
+        a12 = q0 + q1
+        s12 = _sin(a12)
+        c12 = _cos(a12)
+        phi = a12 + q3
+        sf = _sin(phi)
+        cf = _cos(phi)
+        sp = _sin(q4)
+        cp = _cos(q4)
+        tx, ty, tz = self._toff
+        rtx = cf * cp * tx + sf * ty - cf * sp * tz
+        rty = sf * cp * tx - cf * ty - sf * sp * tz
+        rtz = -sp * tx - cp * tz
+        l1 = self._l1
+        l2 = self._l2
+        p0x = l1 * c1 + l2 * c12 + rtx
+        p0y = l1 * s1 + l2 * s12 + rty
+        p0z = q2 + rtz
+        # --- free space?  Inside the cached clearance cube nothing can touch the tool.
+        cl = self._clear
+        if (cl > 0.0 and not self._ext_on and self._clear_ver == self.env.version
+                and -cl < p0x - self._clx < cl and -cl < p0y - self._cly < cl
+                and -cl < p0z - self._clz < cl):
+            active = False
+        else:
+            cands, cutting = self._scan(p0x, p0y, p0z)
+            rig = self._rig
+            active = cands or self._hand_on or cutting or rig[0] or rig[1] or rig[2]
         if active:
+            self._dirty = True
             # Tool-point Jacobian columns (see kinematics.tip_jacobian).
             j0x = -l1 * s1 - l2 * s12 - rty
             j0y = l1 * c1 + l2 * c12 + rtx
@@ -457,10 +631,10 @@ class Plant:
             ux = -sp * tx - cp * tz
             uz = -cp * tx + sp * tz
             j4x, j4y = cf * ux, sf * ux
-            vtx = j0x * v[0] + j1x * v[1] - rty * v[3] + j4x * v[4]
-            vty = j0y * v[0] + j1y * v[1] + rtx * v[3] + j4y * v[4]
-            vtz = v[2] + uz * v[4]
-            fx, fy, fz = self._external_forces(h, cands, cutting, phi, pitch, p0x, p0y, p0z,
+            vtx = j0x * v0 + j1x * v1 - rty * v3 + j4x * v4
+            vty = j0y * v0 + j1y * v1 + rtx * v3 + j4y * v4
+            vtz = v2 + uz * v4
+            fx, fy, fz = self._external_forces(h, cands, cutting, phi, q4, p0x, p0y, p0z,
                                                vtx, vty, vtz)
             e0 = j0x * fx + j0y * fy
             e1 = j1x * fx + j1y * fy
@@ -468,74 +642,118 @@ class Plant:
             e3 = -rty * fx + rtx * fy
             e4 = j4x * fx + j4y * fy + uz * fz
         else:
-            if self._contacts or self._delta[0] or self._delta[1] or self._delta[2]:
-                self._contacts = []
-                self._anchors = {}
-                self._delta = (0.0, 0.0, 0.0)
-                self._fenv = self._ftot = self._fhand = (0.0, 0.0, 0.0)
-                self._cut_node = None
+            if self._dirty:
+                if self._contacts or self._delta[0] or self._delta[1] or self._delta[2]:
+                    self._contacts = []
+                    self._anchors = {}
+                    self._delta = (0.0, 0.0, 0.0)
+                    self._fenv = self._ftot = self._fhand = (0.0, 0.0, 0.0)
+                    self._cut_node = None
+                self._dirty = False
             e0 = e1 = e2 = e3 = e4 = 0.0
-        # --- joint springs and motor side (implicit viscous + Coulomb stick)
-        k = self._k
-        c = self._c
-        bm = self._bm
-        visc = self._visc
-        fcap = self._fcap
-        amp = self._amp
-        ts = [0.0] * 5
-        for i in range(5):
-            tsi = k[i] * (xm[i] - q[i]) + c[i] * (vm[i] - v[i])
-            ts[i] = tsi
-            a = h / bm[i]
-            vp = vm[i] + a * (amp[i] - tsi)
-            cap = a * fcap[i]
-            if vp > cap:
-                vn = (vp - cap) / (1.0 + a * visc[i])
-            elif vp < -cap:
-                vn = (vp + cap) / (1.0 + a * visc[i])
-            else:
-                vn = 0.0
-            vm[i] = vn
-            xm[i] += h * vn
+        # --- joint springs and motor side (implicit viscous + Coulomb stick), unrolled
+        k0, c0, b0, d0, k1, c1_, b1, d1, k2, c2_, b2, d2, k3, c3, b3, d3, k4, c4, b4, d4 = \
+            self._jconst
+        x0, x1, x2, x3, x4 = self._xm
+        m0, m1, m2, m3, m4 = self._vm
+        u0, u1, u2, u3, u4 = self._amp
+        f0, f1, f2, f3, f4 = self._fcap
+        ts0 = k0 * (x0 - q0) + c0 * (m0 - v0)
+        a = h / b0
+        vp = m0 + a * (u0 - ts0)
+        cap = a * f0
+        if vp > cap:
+            m0 = (vp - cap) / (1.0 + a * d0)
+        elif vp < -cap:
+            m0 = (vp + cap) / (1.0 + a * d0)
+        else:
+            m0 = 0.0
+        x0 += h * m0
+        ts1 = k1 * (x1 - q1) + c1_ * (m1 - v1)
+        a = h / b1
+        vp = m1 + a * (u1 - ts1)
+        cap = a * f1
+        if vp > cap:
+            m1 = (vp - cap) / (1.0 + a * d1)
+        elif vp < -cap:
+            m1 = (vp + cap) / (1.0 + a * d1)
+        else:
+            m1 = 0.0
+        x1 += h * m1
+        ts2 = k2 * (x2 - q2) + c2_ * (m2 - v2)
+        a = h / b2
+        vp = m2 + a * (u2 - ts2)
+        cap = a * f2
+        if vp > cap:
+            m2 = (vp - cap) / (1.0 + a * d2)
+        elif vp < -cap:
+            m2 = (vp + cap) / (1.0 + a * d2)
+        else:
+            m2 = 0.0
+        x2 += h * m2
+        ts3 = k3 * (x3 - q3) + c3 * (m3 - v3)
+        a = h / b3
+        vp = m3 + a * (u3 - ts3)
+        cap = a * f3
+        if vp > cap:
+            m3 = (vp - cap) / (1.0 + a * d3)
+        elif vp < -cap:
+            m3 = (vp + cap) / (1.0 + a * d3)
+        else:
+            m3 = 0.0
+        x3 += h * m3
+        ts4 = k4 * (x4 - q4) + c4 * (m4 - v4)
+        a = h / b4
+        vp = m4 + a * (u4 - ts4)
+        cap = a * f4
+        if vp > cap:
+            m4 = (vp - cap) / (1.0 + a * d4)
+        elif vp < -cap:
+            m4 = (vp + cap) / (1.0 + a * d4)
+        else:
+            m4 = 0.0
+        x4 += h * m4
+        self._xm = [x0, x1, x2, x3, x4]
+        self._vm = [m0, m1, m2, m3, m4]
         # --- hard stops on the output side
-        lo, hi = self._lo, self._hi
-        for i in range(5):
-            qi = q[i]
-            if qi < lo[i]:
-                ts[i] += self._kstop[i] * (lo[i] - qi) - self._cstop[i] * v[i]
-            elif qi > hi[i]:
-                ts[i] += self._kstop[i] * (hi[i] - qi) - self._cstop[i] * v[i]
+        lo0, hi0, lo1, hi1, lo2, hi2, lo3, hi3, lo4, hi4 = self._stops
+        if not lo0 <= q0 <= hi0:
+            ts0 += self._stop_torque(0, q0, v0)
+        if not lo1 <= q1 <= hi1:
+            ts1 += self._stop_torque(1, q1, v1)
+        if not lo2 <= q2 <= hi2:
+            ts2 += self._stop_torque(2, q2, v2)
+        if not lo3 <= q3 <= hi3:
+            ts3 += self._stop_torque(3, q3, v3)
+        if not lo4 <= q4 <= hi4:
+            ts4 += self._stop_torque(4, q4, v4)
         # --- output side: coupled theta1/theta2, then the decoupled axes
-        c2 = math.cos(t2)
-        s2 = math.sin(t2)
-        m11 = self._ia + 2.0 * self._ib * c2
-        m12 = self._id + self._ib * c2
+        c2 = _cos(q1)
+        s2 = _sin(q1)
+        ib = self._ib
         m22 = self._id
-        hh = self._ib * s2
-        v0, v1 = v[0], v[1]
-        r1 = ts[0] + e0 + hh * (2.0 * v0 * v1 + v1 * v1)
-        r2 = ts[1] + e1 - hh * v0 * v0
+        m11 = self._ia + 2.0 * ib * c2
+        m12 = m22 + ib * c2
+        hh = ib * s2
+        r1 = ts0 + e0 + hh * (2.0 * v0 * v1 + v1 * v1)
+        r2 = ts1 + e1 - hh * v0 * v0
         det = m11 * m22 - m12 * m12
-        v[0] = v0 + h * (m22 * r1 - m12 * r2) / det
-        v[1] = v1 + h * (m11 * r2 - m12 * r1) / det
-        v[2] += h * (ts[2] - self._w_z + e2) / self._m_z
-        v[3] += h * (ts[3] + e3) / self._j_roll
-        v[4] += h * (ts[4] - self._w_pitch * sp + e4) / self._j_pitch
-        for i in range(5):
-            q[i] += h * v[i]
+        v0n = v0 + h * (m22 * r1 - m12 * r2) / det
+        v1 = v1 + h * (m11 * r2 - m12 * r1) / det
+        v0 = v0n
+        v2 += h * (ts2 - self._w_z + e2) / self._m_z
+        v3 += h * (ts3 + e3) / self._j_roll
+        v4 += h * (ts4 - self._w_pitch * sp + e4) / self._j_pitch
+        self._v = [v0, v1, v2, v3, v4]
+        self._q = [q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4]
+        self._stale = True
         # --- spindle (first-order velocity loop)
-        target = 0.0
-        if self._power and self._enable[SPINDLE]:
-            sp_cfg = self.cfg.spindle
-            target = max(-sp_cfg.max_rpm, min(sp_cfg.max_rpm,
-                                              self._volts[SPINDLE] * sp_cfg.rpm_per_volt))
-        if self._rpm != target:
+        if self._rpm != self._spin_target:
+            target = self._spin_target
             a = 1.0 - math.exp(-h / self.cfg.spindle.time_constant_s)
             self._rpm += (target - self._rpm) * a
             if abs(self._rpm - target) < 1e-3:
                 self._rpm = target
-        # --- kinematic quantities of the new state, for sensors and truth
-        self._geom()
 
     def _external_forces(self, h: float, cands: list[Primitive], cutting: bool, phi: float,
                          pitch: float, p0x: float, p0y: float, p0z: float, vtx: float,
@@ -548,7 +766,8 @@ class Plant:
         # Constant-in-the-solve loads: rig, hand (evaluated at the previous tip) and cutting.
         fcx, fcy, fcz = self._rig
         if self._hand_on:
-            tx, ty, tz = self._tip
+            d = self._delta                # the tip at the end of the previous step
+            tx, ty, tz = p0x + d[0], p0y + d[1], p0z + d[2]
             gx, gy, gz = self._hand_target
             hx = self._hand_k * (gx - tx) - self._hand_c * vtx
             hy = self._hand_k * (gy - ty) - self._hand_c * vty
