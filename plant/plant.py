@@ -196,13 +196,13 @@ class Plant:
     # ------------------------------------------------------------------ state / tools
     def reset_state(self, q: tuple[float, ...] | list[float]) -> None:
         """Place the arm at rest at q, joints pre-loaded against gravity (static equilibrium)."""
-        self._q = [float(x) for x in q]
-        self._v = [0.0] * 5
-        self._xm = list(self._q)
+        qs = [float(x) for x in q]
+        xm = list(qs)
         # The joint springs carry the static loads: Z its weight, pitch the tool's pendulum.
-        self._xm[Z] += self._w_z / self._k[Z]
-        self._xm[PITCH] += self._w_pitch * math.sin(self._q[PITCH]) / self._k[PITCH]
-        self._vm = [0.0] * 5
+        xm[Z] += self._w_z / self._k[Z]
+        xm[PITCH] += self._w_pitch * math.sin(qs[PITCH]) / self._k[PITCH]
+        # The state, one flat list: q (output shafts), v, motor positions, motor velocities.
+        self._s = qs + [0.0] * 5 + xm + [0.0] * 5
         self._delta = (0.0, 0.0, 0.0)
         # Friction anchors per primitive: (normal, anchor point) of each stuck contact.  They are
         # matched to new contacts by normal direction, not by a label, so the two flanks of a
@@ -229,6 +229,10 @@ class Plant:
         self._tool_name = name
         eo = self.cfg.errors.tool_offset_m
         self._toff = tuple(a + b for a, b in zip(tool.offset_m, eo, strict=True))
+        # every constant the step needs, unpacked in one go
+        self._sc = ((self._l1, self._l2, *self._toff, self._ia, self._ib, self._id, self._w_z,
+                     self._m_z, self._j_roll, self._w_pitch, self._j_pitch)
+                    + self._jconst + self._stops)
         self._radius = tool.radius_m
         self._cflange = tool_compliance_flange(tool, self.cfg.sensor,
                                                self.cfg.geometry.sensor_offset_m, self._toff)
@@ -238,8 +242,24 @@ class Plant:
         self._cut_node = None
         self._clear = -1.0
         self._dirty = True
-        if hasattr(self, "_q"):
+        if hasattr(self, "_s"):
             self._geom()
+
+    @property
+    def _q(self) -> list[float]:
+        return self._s[0:5]
+
+    @property
+    def _v(self) -> list[float]:
+        return self._s[5:10]
+
+    @property
+    def _xm(self) -> list[float]:
+        return self._s[10:15]
+
+    @property
+    def _vm(self) -> list[float]:
+        return self._s[15:20]
 
     @property
     def tool(self) -> str:
@@ -352,11 +372,11 @@ class Plant:
     # ------------------------------------------------------------------ sensors
     def motor_encoder_counts(self, axis: int) -> int:
         """Primary encoder (motor shaft), quantised to whole quadrature counts."""
-        return math.floor((self._xm[axis] + self._joint_offset[axis]) * self._mcpu[axis])
+        return math.floor((self._s[10 + axis] + self._joint_offset[axis]) * self._mcpu[axis])
 
     def output_encoder_counts(self, axis: int) -> int:
         """Redundant encoder (output shaft), quantised to whole quadrature counts."""
-        return math.floor((self._q[axis] + self._joint_offset[axis]) * self._ocpu[axis])
+        return math.floor((self._s[axis] + self._joint_offset[axis]) * self._ocpu[axis])
 
     def sensor_wrench(self) -> tuple[float, ...]:
         """Noise-free wrench the tool exerts on the sensor, sensor frame (N, N m).
@@ -457,12 +477,15 @@ class Plant:
         if self._stale:
             self._geom()
         sockets, seats = self._pin_points()
+        st = self._s
+        q = tuple(st[0:5])
+        xm = tuple(st[10:15])
         return Truth(
-            t_s=self._t_ns * 1e-9, q=tuple(self._q), qd=tuple(self._v),
-            motor_q=tuple(self._xm), motor_qd=tuple(self._vm),
-            motor_angle_rad=tuple(x / t for x, t in zip(self._xm, self._trans, strict=True)),
+            t_s=self._t_ns * 1e-9, q=q, qd=tuple(st[5:10]),
+            motor_q=xm, motor_qd=tuple(st[15:20]),
+            motor_angle_rad=tuple(x / t for x, t in zip(xm, self._trans, strict=True)),
             motor_torque=tuple(self._amp), tip_m=self._tip, tip_rigid_m=self._p0,
-            yaw_rad=self._q[0] + self._q[1] + self._q[3], pitch_rad=self._q[PITCH],
+            yaw_rad=q[0] + q[1] + q[3], pitch_rad=q[PITCH],
             rotation=self._R, tool=self._tool_name, contact_force_n=self._fenv,
             hand_force_n=self._fhand, rig_force_n=self._rig, contacts=tuple(
                 ContactInfo(k, pen, (nx, ny, nz),
@@ -479,7 +502,7 @@ class Plant:
 
         Same values as truth().tip_m, .yaw_rad, .pitch_rad, |.contact_force_n|, .q, .power.
         """
-        q0, q1, q2, q3, q4 = self._q
+        q0, q1, q2, q3, q4 = self._s[0:5]
         d0, d1, d2 = self._delta
         if self._stale:
             # only the tool point is needed: the rigid point plus the end-effector deflection
@@ -509,7 +532,7 @@ class Plant:
         """Kinematics of the current state, cached for the sensors and truth (computed lazily
         after a step): trig of the joint angles, the lever R t, the rigid tool point and the
         true tip.  `_step` computes the same quantities itself, from the same formulas."""
-        t1, t2, zq, roll, pitch = self._q
+        t1, t2, zq, roll, pitch = self._s[0:5]
         s1, c1 = math.sin(t1), math.cos(t1)
         a12 = t1 + t2
         s12, c12 = math.sin(a12), math.cos(a12)
@@ -534,7 +557,7 @@ class Plant:
         if self._stale:
             self._geom()
         g = self._g
-        return kinematics.flange_rotation(g[4], self._q[PITCH])
+        return kinematics.flange_rotation(g[4], self._s[PITCH])
 
     def _compliance_base(self, phi: float, pitch: float) -> tuple[float, ...]:
         """End-effector compliance at the tool point in the base frame (cached by pose)."""
@@ -589,8 +612,10 @@ class Plant:
 
     def _step(self, h: float) -> None:
         """One semi-implicit Euler step of length h (straight-line code: this is the hot path)."""
-        q0, q1, q2, q3, q4 = self._q
-        v0, v1, v2, v3, v4 = self._v
+        q0, q1, q2, q3, q4, v0, v1, v2, v3, v4, x0, x1, x2, x3, x4, m0, m1, m2, m3, m4 = self._s
+        (l1, l2, tx, ty, tz, ia, ib, m22, w_z, m_z, j_roll, w_pitch, j_pitch,
+         k0, c0, b0, d0, k1, c1_, b1, d1, k2, c2_, b2, d2, k3, c3, b3, d3, k4, c4, b4, d4,
+         lo0, hi0, lo1, hi1, lo2, hi2, lo3, hi3, lo4, hi4) = self._sc
         # --- kinematics of the current state (the same formulas as _geom)
         s1 = _sin(q0)
         c1 = _cos(q0)
@@ -602,12 +627,9 @@ class Plant:
         cf = _cos(phi)
         sp = _sin(q4)
         cp = _cos(q4)
-        tx, ty, tz = self._toff
         rtx = cf * cp * tx + sf * ty - cf * sp * tz
         rty = sf * cp * tx - cf * ty - sf * sp * tz
         rtz = -sp * tx - cp * tz
-        l1 = self._l1
-        l2 = self._l2
         p0x = l1 * c1 + l2 * c12 + rtx
         p0y = l1 * s1 + l2 * s12 + rty
         p0z = q2 + rtz
@@ -652,10 +674,6 @@ class Plant:
                 self._dirty = False
             e0 = e1 = e2 = e3 = e4 = 0.0
         # --- joint springs and motor side (implicit viscous + Coulomb stick), unrolled
-        k0, c0, b0, d0, k1, c1_, b1, d1, k2, c2_, b2, d2, k3, c3, b3, d3, k4, c4, b4, d4 = \
-            self._jconst
-        x0, x1, x2, x3, x4 = self._xm
-        m0, m1, m2, m3, m4 = self._vm
         u0, u1, u2, u3, u4 = self._amp
         f0, f1, f2, f3, f4 = self._fcap
         ts0 = k0 * (x0 - q0) + c0 * (m0 - v0)
@@ -713,10 +731,7 @@ class Plant:
         else:
             m4 = 0.0
         x4 += h * m4
-        self._xm = [x0, x1, x2, x3, x4]
-        self._vm = [m0, m1, m2, m3, m4]
         # --- hard stops on the output side
-        lo0, hi0, lo1, hi1, lo2, hi2, lo3, hi3, lo4, hi4 = self._stops
         if not lo0 <= q0 <= hi0:
             ts0 += self._stop_torque(0, q0, v0)
         if not lo1 <= q1 <= hi1:
@@ -730,9 +745,7 @@ class Plant:
         # --- output side: coupled theta1/theta2, then the decoupled axes
         c2 = _cos(q1)
         s2 = _sin(q1)
-        ib = self._ib
-        m22 = self._id
-        m11 = self._ia + 2.0 * ib * c2
+        m11 = ia + 2.0 * ib * c2
         m12 = m22 + ib * c2
         hh = ib * s2
         r1 = ts0 + e0 + hh * (2.0 * v0 * v1 + v1 * v1)
@@ -741,11 +754,11 @@ class Plant:
         v0n = v0 + h * (m22 * r1 - m12 * r2) / det
         v1 = v1 + h * (m11 * r2 - m12 * r1) / det
         v0 = v0n
-        v2 += h * (ts2 - self._w_z + e2) / self._m_z
-        v3 += h * (ts3 + e3) / self._j_roll
-        v4 += h * (ts4 - self._w_pitch * sp + e4) / self._j_pitch
-        self._v = [v0, v1, v2, v3, v4]
-        self._q = [q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4]
+        v2 += h * (ts2 - w_z + e2) / m_z
+        v3 += h * (ts3 + e3) / j_roll
+        v4 += h * (ts4 - w_pitch * sp + e4) / j_pitch
+        self._s = [q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4,
+                   v0, v1, v2, v3, v4, x0, x1, x2, x3, x4, m0, m1, m2, m3, m4]
         self._stale = True
         # --- spindle (first-order velocity loop)
         if self._rpm != self._spin_target:
