@@ -37,6 +37,7 @@ _NOISE_BLOCK = 512         # force-sensor noise drawn this many 6-samples at a t
 _sin = math.sin
 _cos = math.cos
 _tuple_new = tuple.__new__
+_NO_FREE = (0.0,) * 5 + (-1.0, 0.0, 0.0, 0.0, -1)  # no cached free-space cube (negative size)
 
 
 def _solve3(a00: float, a01: float, a02: float, a10: float, a11: float, a12: float,
@@ -219,7 +220,8 @@ class Plant:
         self._cut_removed_at = (1e9, 1e9, 1e9)
         self._rcache_key = (1e9, 1e9)
         self._dirty = False               # a non-free step may have left contact state
-        self._clear = -1.0                # cached free-space clearance (invalid)
+        # cached free-space cube (centre, half-width, environment version); none yet
+        self._free = _NO_FREE
         self._geom()
 
     def select_tool(self, name: str) -> None:
@@ -240,7 +242,7 @@ class Plant:
         self._anchors = {}
         self._delta = (0.0, 0.0, 0.0)
         self._cut_node = None
-        self._clear = -1.0
+        self._free = _NO_FREE
         self._dirty = True
         if hasattr(self, "_s"):
             self._geom()
@@ -325,11 +327,13 @@ class Plant:
         if damping_n_s_per_m is not None:
             self._hand_c = float(damping_n_s_per_m)
         self._ext_on = self._hand_on or bool(self._rig[0] or self._rig[1] or self._rig[2])
+        self._free = _NO_FREE
 
     def set_tool_force(self, force_n: tuple[float, float, float]) -> None:
         """Test rig: a constant force (base frame) on the tool point, e.g. a hung weight."""
         self._rig = tuple(float(c) for c in force_n)  # type: ignore[assignment]
         self._ext_on = self._hand_on or bool(self._rig[0] or self._rig[1] or self._rig[2])
+        self._free = _NO_FREE
 
     def add_primitive(self, prim: Primitive, probe_only: bool = False) -> None:
         """An obstacle appears (or any primitive is added/replaced by name)."""
@@ -595,12 +599,13 @@ class Plant:
                           (p0y - ra) - bb[4], bb[2] - (p0z + ra), (p0z - ra) - bb[5])
                 if gap < clear:
                     clear = gap
-        if cands or cutting:
-            self._clear = -1.0
+        if cands or cutting or self._ext_on:
+            self._free = _NO_FREE
         else:
-            self._clear = clear - _CLEAR_SAFETY_M
-            self._clx, self._cly, self._clz = p0x, p0y, p0z
-            self._clear_ver = env.version
+            lt = math.sqrt(sum(t * t for t in self._toff)) * (1.0 + 1e-9)
+            la1 = self._l2 * (1.0 + 1e-9) + lt
+            self._free = (*self._s[0:5], clear - _CLEAR_SAFETY_M, self._l1 * (1.0 + 1e-9) + la1,
+                          la1, lt, env.version)
         return cands, cutting
 
     def _stop_torque(self, i: int, qi: float, vi: float) -> float:
@@ -616,30 +621,32 @@ class Plant:
         (l1, l2, tx, ty, tz, ia, ib, m22, w_z, m_z, j_roll, w_pitch, j_pitch,
          k0, c0, b0, d0, k1, c1_, b1, d1, k2, c2_, b2, d2, k3, c3, b3, d3, k4, c4, b4, d4,
          lo0, hi0, lo1, hi1, lo2, hi2, lo3, hi3, lo4, hi4) = self._sc
-        # --- kinematics of the current state (the same formulas as _geom)
-        s1 = _sin(q0)
-        c1 = _cos(q0)
-        a12 = q0 + q1
-        s12 = _sin(a12)
-        c12 = _cos(a12)
-        phi = a12 + q3
-        sf = _sin(phi)
-        cf = _cos(phi)
         sp = _sin(q4)
-        cp = _cos(q4)
-        rtx = cf * cp * tx + sf * ty - cf * sp * tz
-        rty = sf * cp * tx - cf * ty - sf * sp * tz
-        rtz = -sp * tx - cp * tz
-        p0x = l1 * c1 + l2 * c12 + rtx
-        p0y = l1 * s1 + l2 * s12 + rty
-        p0z = q2 + rtz
-        # --- free space?  Inside the cached clearance cube nothing can touch the tool.
-        cl = self._clear
-        if (cl > 0.0 and not self._ext_on and self._clear_ver == self.env.version
-                and -cl < p0x - self._clx < cl and -cl < p0y - self._cly < cl
-                and -cl < p0z - self._clz < cl):
+        # --- free space?  While the rigid tool point stays inside the cached clearance cube
+        # nothing can touch it.  Its displacement since the scan is bounded by joint motion
+        # times lever arms (la0: base axis to tool, la1: elbow to tool, lt: wrist to tool),
+        # so the trigonometry is not even needed to know that.
+        f0, f1, f2, f3, f4, cl, la0, la1, lt, ver = self._free
+        if (la0 * abs(q0 - f0) + la1 * abs(q1 - f1) + abs(q2 - f2)
+                + lt * (abs(q3 - f3) + abs(q4 - f4)) < cl and ver == self.env.version):
             active = False
         else:
+            # --- kinematics of the current state (the same formulas as _geom)
+            s1 = _sin(q0)
+            c1 = _cos(q0)
+            a12 = q0 + q1
+            s12 = _sin(a12)
+            c12 = _cos(a12)
+            phi = a12 + q3
+            sf = _sin(phi)
+            cf = _cos(phi)
+            cp = _cos(q4)
+            rtx = cf * cp * tx + sf * ty - cf * sp * tz
+            rty = sf * cp * tx - cf * ty - sf * sp * tz
+            rtz = -sp * tx - cp * tz
+            p0x = l1 * c1 + l2 * c12 + rtx
+            p0y = l1 * s1 + l2 * s12 + rty
+            p0z = q2 + rtz
             cands, cutting = self._scan(p0x, p0y, p0z)
             rig = self._rig
             active = cands or self._hand_on or cutting or rig[0] or rig[1] or rig[2]
