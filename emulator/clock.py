@@ -39,4 +39,6 @@ class Oscillator:
 
     def local_time(self, t_ns: int) -> int:
         """What the board's own clock reads at true time t (its counter times nominal period)."""
+        if self.ppm == 0.0:
+            return t_ns - self.phase_ns
         return round((t_ns - self.phase_ns) / (1.0 + self.ppm * 1e-6))

@@ -124,12 +124,13 @@ class DpmPort:
         hist = mem._hist
         t = max(now, self._busy_until)
         step = self.access_ns
-        for i in range(n):
+        for a in range(addr, addr + n):
             t += step
-            h = hist[addr + i]
-            while len(h) > 1 and h[1][0] <= now:  # no reader can see older values any more
-                del h[0]
-            h.append((t, int(words[i]) & 0xFFFF))
+            last = hist[a][-1]
+            if last[0] <= now:  # older values are invisible to every future access
+                hist[a] = [last, (t, words[a - addr] & 0xFFFF)]
+            else:  # the previous write still pending: keep the whole short history
+                hist[a].append((t, words[a - addr] & 0xFFFF))
         self._busy_until = t
         self.accesses += n
 

@@ -6,7 +6,6 @@ and seed give the same event schedule and the same trace bytes.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -157,22 +156,17 @@ def _install_truth_probe(system: System) -> None:
     env = system.env
     count = [0]
 
+    names = ("truth.tip_x_m", "truth.tip_y_m", "truth.tip_z_m", "truth.yaw_rad",
+             "truth.pitch_rad", "truth.force_n", "truth.q0", "truth.q1", "truth.q2",
+             "truth.q3", "truth.q4", "truth.power")
+    plant = system.plant_clock
+
     def sample() -> None:
         count[0] += 1
         if count[0] % every:
             return
-        tr = system.truth()
-        t = env.now
-        x, y, z = tr.tip_m
-        rec("truth.tip_x_m", t, x)
-        rec("truth.tip_y_m", t, y)
-        rec("truth.tip_z_m", t, z)
-        rec("truth.yaw_rad", t, tr.yaw_rad)
-        rec("truth.pitch_rad", t, tr.pitch_rad)
-        fx, fy, fz = tr.contact_force_n
-        rec("truth.force_n", t, math.sqrt(fx * fx + fy * fy + fz * fz))
-        for i, q in enumerate(tr.q):
-            rec(f"truth.q{i}", t, q)
-        rec("truth.power", t, 1.0 if tr.power else 0.0)
+        t = env._now
+        for name, value in zip(names, plant.sync().probe(), strict=True):
+            rec(name, t, value)
 
     system.accs[0].tick_hooks.append(sample)

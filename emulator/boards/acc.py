@@ -40,6 +40,7 @@ class AccBoard(Board):
         self.encoder_faults: list[list[Callable[[int], int]]] = [[], []]
         self.dac_faults: list[list[Callable[[int], int]]] = [[], []]
         self.dac_counts = [0, 0]
+        self._dac_written = [False, False]
 
     def read_encoder(self, ch: int) -> int:
         axis = self.axes[ch]
@@ -51,14 +52,21 @@ class AccBoard(Board):
         return wrap32(v)
 
     def write_dac(self, ch: int, counts: int) -> None:
-        counts = max(-self._dac_max, min(self._dac_max, int(counts)))
+        top = self._dac_max
+        counts = int(counts)
+        counts = top if counts > top else (-top if counts < -top else counts)
         for f in self.dac_faults[ch]:
-            counts = max(-self._dac_max, min(self._dac_max, int(f(counts))))
+            counts = max(-top, min(top, int(f(counts))))
+        if counts == self.dac_counts[ch] and self._dac_written[ch]:
+            return  # the DAC holds its output: rewriting the same code changes nothing
         self.dac_counts[ch] = counts
+        self._dac_written[ch] = True
         self._plant.sync().set_amp_input(self.axes[ch], counts * self._volts_per_count)
 
     def set_amp_enable(self, ch: int, on: bool) -> None:
         self._plant.sync().set_amp_enable(self.axes[ch], bool(on))
 
     def power_ok(self) -> bool:
-        return bool(self._plant.sync().power_rail())
+        # The rail changes only when the relay's contacts move (which syncs the plant first),
+        # so reading it needs no integration step.
+        return bool(self._plant.plant.power_rail())

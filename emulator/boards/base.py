@@ -43,7 +43,7 @@ class PlantClock:
         self._t = -1
 
     def sync(self) -> Any:
-        now = self.env.now
+        now = self.env._now  # the property costs a call on the hottest path of the emulator
         if now != self._t:
             self.plant.advance_to(now)
             self._t = now

@@ -72,7 +72,7 @@ class SafetyBoard(Board):
         self.relay.set_permit(bool(on))
 
     def power_sensed(self) -> bool:
-        return bool(self._plant.sync().power_rail())
+        return bool(self._plant.plant.power_rail())  # discrete: no integration step needed
 
     def dpm_read(self, addr: int, n: int) -> list[int]:
         return self.dpm.read(addr, n)
