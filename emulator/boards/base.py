@@ -50,6 +50,24 @@ class PlantClock:
         return self.plant
 
 
+class DpmHalMixin:
+    """The DPM side of a board's HAL, delegated to its port (`self.dpm`)."""
+
+    dpm: Any
+
+    def dpm_read(self, addr: int, n: int) -> list[int]:
+        return self.dpm.read(addr, n)
+
+    def dpm_write(self, addr: int, words: list[int]) -> None:
+        self.dpm.write(addr, words)
+
+    def dpm_sem_request(self, sem: int) -> bool:
+        return self.dpm.sem_request(sem)
+
+    def dpm_sem_release(self, sem: int) -> None:
+        self.dpm.sem_release(sem)
+
+
 class Board:
     """Base hardware model.  Subclasses add their registers and implement their HAL."""
 

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from emulator.boards.base import Board
+from emulator.boards.base import Board, DpmHalMixin
 from emulator.can.frame import Frame
 from emulator.dpm import DpmPort
 
@@ -28,7 +28,7 @@ class RtTimerConfig:
     compute_ns: int = 1_500_000
 
 
-class PcBoard(Board):
+class PcBoard(DpmHalMixin, Board):
     """Implements `firmware.hal.PcHal`."""
 
     SYNC_ID = 0x080
@@ -81,17 +81,6 @@ class PcBoard(Board):
         return self.ctrl.send(frame)
 
     # -- PcHal -------------------------------------------------------------------------------
-    def dpm_read(self, addr: int, n: int) -> list[int]:
-        return self.dpm.read(addr, n)
-
-    def dpm_write(self, addr: int, words: list[int]) -> None:
-        self.dpm.write(addr, words)
-
-    def dpm_sem_request(self, sem: int) -> bool:
-        return self.dpm.sem_request(sem)
-
-    def dpm_sem_release(self, sem: int) -> None:
-        self.dpm.sem_release(sem)
 
     def pendant_poll(self) -> Any | None:
         return self.pendant.popleft() if self.pendant else None

@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from emulator.boards.acc import wrap32
-from emulator.boards.base import Board, PlantClock
+from emulator.boards.base import Board, DpmHalMixin, PlantClock
 from emulator.dpm import DpmPort
 from emulator.relay import MotorPowerRelay
 
@@ -20,7 +20,7 @@ class AdcConfig:
     conversion_ns: int = 60_000  # hold to last channel converted (6 x 10 us)
 
 
-class SafetyBoard(Board):
+class SafetyBoard(DpmHalMixin, Board):
     """Implements `firmware.hal.SafetyHal`.  The A/D clock is the board's timer: at each edge the
     six analog channels are held, and `on_sample(counts)` runs when conversion completes."""
 
@@ -74,16 +74,5 @@ class SafetyBoard(Board):
     def power_sensed(self) -> bool:
         return bool(self._plant.plant.power_rail())  # discrete: no integration step needed
 
-    def dpm_read(self, addr: int, n: int) -> list[int]:
-        return self.dpm.read(addr, n)
-
-    def dpm_write(self, addr: int, words: list[int]) -> None:
-        self.dpm.write(addr, words)
-
-    def dpm_sem_request(self, sem: int) -> bool:
-        return self.dpm.sem_request(sem)
-
-    def dpm_sem_release(self, sem: int) -> None:
-        self.dpm.sem_release(sem)
 
 
