@@ -100,7 +100,7 @@ class ServoTuning:
 class ProbeConfig:
     """What the system records besides the firmware's own probes."""
 
-    truth_every_ticks: int = 2  # plant ground truth, every N servo ticks of ACC1
+    truth_every_ticks: int = 4  # plant ground truth, every N servo ticks of ACC1 (250 Hz)
 
 
 @dataclass(frozen=True)

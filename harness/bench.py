@@ -26,6 +26,7 @@ def _events_scheduled(env: simpy.Environment) -> int:
 
 def bench_system(scenario: str = "move", repeats: int = 3, seed: int = 0) -> dict[str, Any]:
     """Run `scenario` `repeats` times without writing files; medians of RTF and event rate."""
+    from emulator.can.frame import _stuffed_len
     from emulator.system import build_system
     from harness.run import RunSpec, configure
     from harness.scenarios.base import Operator
@@ -33,6 +34,7 @@ def bench_system(scenario: str = "move", repeats: int = 3, seed: int = 0) -> dic
     rtfs, rates, walls = [], [], []
     sim_s = events = frames = 0
     for _ in range(repeats):
+        _stuffed_len.cache_clear()  # each repeat pays for its frames, as a fresh run does
         sc, cfg = configure(RunSpec(scenario, seed))
         t0 = time.perf_counter()
         system = build_system(cfg, seed)

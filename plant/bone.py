@@ -45,18 +45,10 @@ class Bone:
         self.voxel = spec.voxel_m
         shape = np.maximum(np.round((self.hi - self.lo) / self.voxel).astype(int), 1)
         self.shape = tuple(int(s) for s in shape)
-        # Hardness per voxel; 0 = empty (removed).  float32 keeps the grid ~8 MB at 0.5 mm.
-        idx = [np.arange(n) for n in self.shape]
-        cx, cy, cz = np.meshgrid(*idx, indexing="ij", sparse=True)
-        centres = [self.lo[a] + (g + 0.5) * self.voxel for a, g in enumerate((cx, cy, cz))]
-        dx = np.minimum(centres[0] - self.lo[0], self.hi[0] - centres[0])
-        dy = np.minimum(centres[1] - self.lo[1], self.hi[1] - centres[1])
-        dz = np.minimum(centres[2] - self.lo[2], self.hi[2] - centres[2])
-        depth = np.minimum(np.minimum(dx, dy), dz)   # distance to the block's surface
-        self.hardness = np.where(depth < spec.cortical_thickness_m, spec.cortical_hardness,
-                                 spec.cancellous_hardness).astype(np.float32)
-        self.hardness = np.broadcast_to(self.hardness, self.shape).copy()
-        self.initial_volume_m3 = float(np.count_nonzero(self.hardness)) * self.voxel ** 3
+        # Hardness per voxel (0 = removed), built on first use: a run that never cuts (pin
+        # finding, plain moves) does not pay for the ~4 M-voxel grid.
+        self._hardness: np.ndarray | None = None
+        self.initial_volume_m3 = float(np.prod(self.shape)) * self.voxel ** 3
         self.hardness_scale = 1.0     # "hard bone" plant event multiplies the field
         self.swept: list[tuple[float, float, float, float]] = []  # (x, y, z, radius)
         self.bbox = (*spec.bone_min_m, *spec.bone_max_m)
@@ -64,6 +56,24 @@ class Bone:
         # Unit directions (lattice points pushed to the sphere) for shell sampling.
         self.directions = [(x / n, y / n, z / n) for x, y, z in self._samples
                            if (n := math.sqrt(x * x + y * y + z * z)) > 0.3]
+
+    @property
+    def hardness(self) -> np.ndarray:
+        """Relative hardness per voxel: cortical within the shell thickness of the block's
+        surface, cancellous inside; 0 where the burr has removed material."""
+        if self._hardness is None:
+            spec = self.spec
+            idx = [np.arange(n) for n in self.shape]
+            cx, cy, cz = np.meshgrid(*idx, indexing="ij", sparse=True)
+            centres = [self.lo[a] + (g + 0.5) * self.voxel for a, g in enumerate((cx, cy, cz))]
+            dx = np.minimum(centres[0] - self.lo[0], self.hi[0] - centres[0])
+            dy = np.minimum(centres[1] - self.lo[1], self.hi[1] - centres[1])
+            dz = np.minimum(centres[2] - self.lo[2], self.hi[2] - centres[2])
+            depth = np.minimum(np.minimum(dx, dy), dz)   # distance to the block's surface
+            grid = np.where(depth < spec.cortical_thickness_m, spec.cortical_hardness,
+                            spec.cancellous_hardness).astype(np.float32)
+            self._hardness = np.broadcast_to(grid, self.shape).copy()
+        return self._hardness
 
     def _index(self, x: float, y: float, z: float) -> tuple[int, int, int] | None:
         i = int((x - self.lo[0]) / self.voxel)
@@ -114,6 +124,8 @@ class Bone:
     @property
     def removed_volume_m3(self) -> float:
         """Volume cut so far (voxel count times voxel volume)."""
+        if self._hardness is None:
+            return 0.0  # never touched: nothing removed
         return self.initial_volume_m3 - float(np.count_nonzero(self.hardness)) * self.voxel ** 3
 
 

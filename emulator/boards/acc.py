@@ -47,9 +47,11 @@ class AccBoard(Board):
         if axis >= N_JOINTS:  # the spindle channel has no encoder wired: the counter stays 0
             return 0
         v = self._plant.sync().motor_encoder_counts(axis)
-        for f in self.encoder_faults[ch]:
-            v = f(v)
-        return wrap32(v)
+        faults = self.encoder_faults[ch]
+        if faults:
+            for f in faults:
+                v = f(v)
+        return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000  # wrap32, inlined: hot path
 
     def write_dac(self, ch: int, counts: int) -> None:
         top = self._dac_max

@@ -118,7 +118,7 @@ def unstuffed_bits(can_id: int, extended: bool, rtr: bool, dlc: int,
     return v, n + 15
 
 
-_RUNS = re.compile(r"0+|1+")
+_LONG_RUNS = re.compile(r"0{4,}|1{4,}")
 
 
 def count_stuff_bits(value: int, nbits: int) -> int:
@@ -126,20 +126,21 @@ def count_stuff_bits(value: int, nbits: int) -> int:
 
     Works on runs of equal bits: a run of L bits whose value matches a stuff bit just inserted
     starts with a count of 1, so its first stuff bit comes after 5 - carry bits, then every 5.
+    Only runs of 4 or more bits can ever be stuffed (4 only right after a stuff bit that ended
+    the previous run), so just those are visited: a handful per frame instead of every run.
     """
     stuff = 0
-    carry = 0
-    for run in _RUNS.findall(format(value, f"0{nbits}b")):
-        first = 5 - carry
-        length = len(run)
+    carry_at = -1  # bit position where a run would start with the previous stuff bit as carry
+    for m in _LONG_RUNS.finditer(format(value, f"0{nbits}b")):
+        start, end = m.span()
+        first = 4 if start == carry_at else 5
+        length = end - start
         if length >= first:
             extra = length - first
             stuff += 1 + extra // 5
             # A stuff bit right at the end of the run is the complement, i.e. the next run's
             # value: it counts as the first bit of that run.
-            carry = 1 if extra % 5 == 0 else 0
-        else:
-            carry = 0
+            carry_at = end if extra % 5 == 0 else -1
     return stuff
 
 
