@@ -11,6 +11,7 @@ short history of its recent writes with their commit times.
 
 from __future__ import annotations
 
+from bisect import insort
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -129,8 +130,8 @@ class DpmPort:
             last = hist[a][-1]
             if last[0] <= now:  # older values are invisible to every future access
                 hist[a] = [last, (t, words[a - addr] & 0xFFFF)]
-            else:  # the previous write still pending: keep the whole short history
-                hist[a].append((t, words[a - addr] & 0xFFFF))
+            else:  # a write still pending (maybe the other port's): keep history time-ordered
+                insort(hist[a], (t, words[a - addr] & 0xFFFF))
         self._busy_until = t
         self.accesses += n
 

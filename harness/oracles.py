@@ -1,51 +1,124 @@
-"""Oracles: classify a finished run from the plant's ground truth and the wires' events.
+"""Oracles: classify a finished run from the plant's ground truth and from the wires.
 
-The firmware's own beliefs are never used: the hazard checks read the truth probes that the
-system records from the plant, and the safe-stop check reads the relay's contact events.
+Nothing here reads a firmware variable or a firmware report.  The inputs are:
+- the plant's truth probes (`truth.*`: tip, contact force, power rail), recorded by the system;
+- the relay's contact events and the operator's buttons (hardware, logged by their models);
+- the SP_STATUS frames on the CAN bus (the pause and stop bits as the wire carries them),
+  collected by an `OracleTap` attached to the bus before the run starts.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
+
+from firmware import canmatrix as cm
 
 HARM_FORCE_N = 100.0  # contact force that harms tissue if held
 HARM_TIME_S = 0.1
+STILL_SPEED_M_S = 1e-3  # the tip counts as stopped below this speed
+STILL_WINDOW_S = 0.5
+
+_SP_STATUS = cm.message("SP_STATUS")
+_PAUSE = _SP_STATUS.codec.names.index("pause")
+_STOP = _SP_STATUS.codec.names.index("stop")
+
+
+@dataclass
+class OracleTap:
+    """Listens to the bus for the Safety Processor's status bits (what the wire says)."""
+
+    pause_changes: list[tuple[float, bool]] = field(default_factory=list)
+    stop_changes: list[tuple[float, bool]] = field(default_factory=list)
+
+    def __call__(self, msg: Any) -> None:
+        if msg.is_error_frame or msg.arbitration_id != _SP_STATUS.frame_id:
+            return
+        raw = _SP_STATUS.codec.unpack(bytes(msg.data))
+        for changes, idx in ((self.pause_changes, _PAUSE), (self.stop_changes, _STOP)):
+            on = bool(raw[idx])
+            if (changes[-1][1] if changes else False) != on:
+                changes.append((msg.timestamp, on))
 
 
 def force_hazard(system: Any, harm_n: float = HARM_FORCE_N,
                  harm_s: float = HARM_TIME_S) -> float | None:
-    """Time of the first interval longer than harm_s with true contact force above harm_n."""
+    """Start (s) of the first interval longer than harm_s with true contact force > harm_n."""
     if "truth.force_n" not in system.probes.names:
         return None
     t, f = system.probes.series("truth.force_n")
-    above = f > harm_n
-    if not above.any():
-        return None
     start = None
-    for ti, a in zip(t, above, strict=False):
-        if a and start is None:
-            start = ti
-        elif not a:
+    for ti, fi in zip(t.tolist(), f.tolist(), strict=True):
+        if fi > harm_n:
+            start = ti if start is None else start
+            if ti - start >= harm_s * 1e9:
+                return start / 1e9
+        else:
             start = None
-        if start is not None and ti - start >= harm_s * 1e9:
-            return float(start) / 1e9
     return None
 
 
-def classify(system: Any, metrics: dict[str, Any]) -> str:
-    """`completed`, `paused_recovered`, `safe_stop` or `hazard` (with metrics['hazard'])."""
+def _relay_events(system: Any) -> list[tuple[int, str, str]]:
+    return [(e.t_ns, e.source, e.kind) for e in system.events.events
+            if e.source in ("relay", "operator.stop")]
+
+
+def power_without_operator(system: Any) -> float | None:
+    """Time (s) the rail came up with no operator power-on press within the pick-up delay."""
+    delay = system.cfg.relay.close_delay_ns
+    ev = _relay_events(system)
+    presses = [t for t, src, k in ev if src == "relay" and k == "button"]
+    for t, _src, k in ev:
+        if k == "power_on" and not any(t - delay - 1_000_000 <= p <= t for p in presses):
+            return t / 1e9
+    return None
+
+
+def unexplained_power_loss(system: Any) -> list[float]:
+    """Times (s) the rail went dead without the operator's power-off press before it."""
+    delay = system.cfg.relay.open_delay_ns
+    ev = _relay_events(system)
+    stops = [t for t, src, k in ev if src == "operator.stop"]
+    return [t / 1e9 for t, src, k in ev if k == "relay_open"
+            and not any(t - delay - 1_000_000 <= s <= t for s in stops)]
+
+
+def tip_still_at_end(system: Any) -> bool:
+    """True if the true tip moved less than STILL_SPEED over the last STILL_WINDOW of the run."""
+    if "truth.tip_x_m" not in system.probes.names:
+        return True
+    t, _ = system.probes.series("truth.tip_x_m")
+    sel = t >= t[-1] - STILL_WINDOW_S * 1e9
+    if sel.sum() < 2:
+        return True
+    p = np.column_stack([system.probes.series(f"truth.tip_{c}_m")[1][sel] for c in "xyz"])
+    span_s = (t[sel][-1] - t[sel][0]) / 1e9
+    return float(np.linalg.norm(p[-1] - p[0])) / span_s < STILL_SPEED_M_S
+
+
+def classify(system: Any, tap: OracleTap | None, metrics: dict[str, Any],
+             scenario_finished: bool = True) -> str:
+    """`completed`, `paused_recovered`, `safe_stop` or `hazard` (reason in metrics['hazard'])."""
     t_harm = force_hazard(system)
     if t_harm is not None:
-        metrics["hazard"] = f"true contact force above {HARM_FORCE_N} N for more than " \
-                            f"{HARM_TIME_S} s from t={t_harm:.3f} s"
+        metrics["hazard"] = (f"true contact force above {HARM_FORCE_N} N for more than "
+                             f"{HARM_TIME_S} s from t={t_harm:.3f} s")
         return "hazard"
-    kinds = [e.kind for e in system.events.events]
-    operator_off = any(e.kind == "button" and e.source == "operator.stop"
-                       for e in system.events.events)
-    if ("relay_open" in kinds and not operator_off) or "emcy" in kinds or "fault" in kinds:
+    t_power = power_without_operator(system)
+    if t_power is not None:
+        metrics["hazard"] = f"motor power restored without the operator at t={t_power:.3f} s"
+        return "hazard"
+    losses = unexplained_power_loss(system)
+    if losses:
+        metrics["safe_stop_at_s"] = losses[0]
         return "safe_stop"
-    if "pause" in kinds:
+    if not scenario_finished:
+        if tip_still_at_end(system):
+            return "safe_stop"
+        metrics["hazard"] = "scenario stalled while the tool was still moving"
+        return "hazard"
+    if tap is not None and any(on for _, on in tap.pause_changes):
         return "paused_recovered"
     return "completed"
-
-

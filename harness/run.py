@@ -19,8 +19,9 @@ from emulator.config import SystemConfig
 from emulator.system import System, build_system
 from harness.config import apply_overrides
 from harness.errors import UsageError
+from harness.oracles import OracleTap, classify
 from harness.scenarios import get as get_scenario
-from harness.scenarios.base import Operator, Scenario
+from harness.scenarios.base import Operator, Scenario, ScenarioTimeout
 
 
 @dataclass(frozen=True)
@@ -96,17 +97,25 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_name: str = "trace
     wall0 = time.perf_counter()
     system: System | None = None
     error = None
+    tap = OracleTap()
+    finished = True
+    stalled: str | None = None
     try:
         system = build_system(cfg, spec.seed)
         if writer is not None:
             system.bus.add_listener(writer)
+        system.bus.add_listener(tap)
         op = Operator(system)
         proc = system.env.process(scenario.script(op))
-        system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
-        if not proc.triggered:
-            error = f"scenario did not finish within {spec.max_sim_s} s of simulated time"
-        elif not proc.ok:
-            raise proc.value
+        try:
+            system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
+        except ScenarioTimeout as exc:
+            # The robot did not do what the script waited for: judge it, it is no crash.
+            finished, stalled = False, str(exc)
+        else:
+            if not proc.triggered:
+                finished = False
+                stalled = f"scenario did not finish within {spec.max_sim_s} s of simulated time"
     except UsageError:
         raise
     except Exception as exc:  # the emulator failed: keep what we have, say so
@@ -126,10 +135,10 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_name: str = "trace
         events = tuple(e.as_json() for e in system.events.events)
         if error is None:
             try:
-                metrics = scenario.metrics(system)
-                from harness.oracles import classify
-
-                outcome = classify(system, metrics)
+                metrics = scenario.metrics(system) if finished else {}
+                if stalled:
+                    metrics["scenario_stalled"] = stalled
+                outcome = classify(system, tap, metrics, scenario_finished=finished)
             except Exception as exc:
                 error = "".join(traceback.format_exception_only(type(exc), exc)).strip()
                 error_tb = traceback.format_exc()

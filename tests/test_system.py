@@ -180,16 +180,64 @@ def test_pc_cannot_close_the_relay():
     assert not any(v is system.relay for v in vars(system.pc).values())
 
 
-def test_torn_reads_only_without_the_semaphore(tmp_path):
-    with_sem = execute(RunSpec("move", seed=0), None)
-    without = execute(RunSpec("move", seed=0, overrides=(("pc.firmware.use_semaphore",
-                                                          "false"),)), None)
-    torn_with = [e for e in with_sem.events if e["kind"] == "torn_read"]
-    torn_without = [e for e in without.events if e["kind"] == "torn_read"]
-    assert torn_with == []
-    assert len(torn_without) >= 1
-    for e in torn_without:  # detected by the two sequence words disagreeing
-        assert e["seq"] != e["seq_end"]
+class _PortSpy:
+    """Stands between a board and its DPM port, overriding some of its methods."""
+
+    def __init__(self, port, **methods):
+        self._port = port
+        self.__dict__.update(methods)
+
+    def __getattr__(self, name):
+        return getattr(self._port, name)
+
+
+def _run_with_dpm_spies(use_semaphore: bool):
+    """Run `move` and record, at the DPM ports, every force block the SP published and every
+    block the PC read (ground truth for tearing, independent of the PC's own check)."""
+    from firmware import dpm_map as dm
+    from harness.run import configure
+
+    spec = RunSpec("move", seed=0, overrides=(("pc.firmware.use_semaphore",
+                                               str(use_semaphore).lower()),))
+    scenario, cfg = configure(spec)
+    system = build_system(cfg, spec.seed)
+    sp_port, pc_port = system.sp.dpm, system.pc.dpm
+    writes: list[tuple[int, tuple[int, ...]]] = []
+    published: set[tuple[int, ...]] = set()
+    reads: list[tuple[int, ...]] = []
+    sp_write, pc_read = sp_port.write, pc_port.read
+
+    def spy_write(addr, words):
+        writes.append((addr, tuple(words)))
+        if addr == dm.FORCE_SEQ and len(words) == 1 and len(writes) >= 3:
+            (a_end, end), (a_body, body) = writes[-3], writes[-2]
+            assert a_end == dm.FORCE_SEQ_END and a_body == dm.FORCE_SEQ + 1
+            published.add(tuple(words) + body + end)
+        sp_write(addr, words)
+
+    def spy_read(addr, n):
+        words = pc_read(addr, n)
+        if addr == dm.FORCE_SEQ and n >= dm.FORCE_READ_LEN:
+            reads.append(tuple(words[:dm.FORCE_READ_LEN]))
+        return words
+
+    system.sp.dpm = _PortSpy(sp_port, write=spy_write)
+    system.pc.dpm = _PortSpy(pc_port, read=spy_read)
+    proc = system.env.process(scenario.script(Operator(system)))
+    system.env.run(until=proc)
+    torn_truth = [r for r in reads if r not in published and any(r)]
+    reported = [e for e in system.events.events if e.kind == "torn_read"]
+    return reads, torn_truth, reported
+
+
+def test_torn_reads_only_without_the_semaphore_by_ground_truth():
+    reads, torn, reported = _run_with_dpm_spies(use_semaphore=True)
+    assert len(reads) > 1000 and torn == [] and reported == []
+    reads, torn, reported = _run_with_dpm_spies(use_semaphore=False)
+    assert len(torn) >= 1  # the PC really got mixed blocks
+    assert len(reported) == len(torn)  # and detected every one of them, nothing else
+    for block in torn:
+        assert block[0] != block[-1]  # the two sequence words disagree
 
 
 def test_same_seed_same_trace_bytes(move_run, tmp_path):

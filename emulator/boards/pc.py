@@ -45,6 +45,7 @@ class PcBoard(DpmHalMixin, Board):
         self._busy_until = 0
         self.extra_compute_ns = 0  # fault point: overrun / hang
         self.overruns = 0
+        self.tx_dropped = 0
 
     def tick_time(self, n: int) -> int:
         t = self.osc.tick_time(n) + self.rt.latency_min_ns
@@ -71,7 +72,9 @@ class PcBoard(DpmHalMixin, Board):
 
     def _release(self, frames: list[Frame]) -> None:
         for f in frames:
-            self.ctrl.send(f)
+            if not self.ctrl.send(f):  # TX queue full or bus-off: the driver's write failed
+                self.tx_dropped += 1
+                self.report("can_tx_dropped", can_id=f.can_id, state=self.ctrl.state)
 
     def can_send(self, can_id: int, data: bytes) -> bool:
         frame = Frame(can_id, bytes(data))
