@@ -194,6 +194,7 @@ class AccFirmware:
         self.name = cm.NODE_NAMES[cfg.node_id]
         tick_s = cfg.servo_period_ns * 1e-9
         self._tick_s = tick_s
+        self._extrap_ns = cfg.extrapolate_max_ns
         self.ch = [_Channel(c, tick_s, cfg.overspeed_factor) for c in cfg.channels]
         self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
         self._dac_per_volt = ((1 << (cfg.dac_bits - 1)) - 1) / cfg.dac_volts
@@ -239,9 +240,11 @@ class AccFirmware:
         The hot path of the whole system (1 kHz per card), written flat: every HAL method is
         called at most once per channel, configuration lives in `_Channel` slots, nothing is
         allocated, and a DAC write is skipped when the counts equal the last ones written (the
-        DAC holds them).  Per channel: encoder (as `_read`), activation, then the spindle's
-        open-loop command (`_dac`) or the position loop: reference (as `_ref`), fault checks,
-        control law, conditional integration, DAC.
+        DAC holds them).  Per channel: encoder (the only place the servo's position and
+        velocity state is updated), activation, then the spindle's open-loop command (`_dac`)
+        or the position loop: reference (`_ref`, the one definition of the interpolation,
+        also used at SYNC and set-point reception), fault checks, control law, conditional
+        integration, DAC.
         """
         hal = self.hal
         now = hal.now_ns()
@@ -250,7 +253,7 @@ class AccFirmware:
         nmt = self.nmt
         operational = nmt.state == _OPERATIONAL
         tick_s = self._tick_s
-        extrap = self.cfg.extrapolate_max_ns
+        ref_at = self._ref
         lim = self.cfg.dac_volts
         dac_per_volt = self._dac_per_volt
         i = 0
@@ -274,14 +277,7 @@ class AccFirmware:
                 self._dac(i, c, c.rpm_cmd * c.inv_tpv)
                 i += 1
                 continue
-            v = c.v
-            t_hold = c.t_end + extrap
-            if now <= t_hold:
-                ref = c.p0 + v * (now - c.t0) * 1e-9
-                vref = v
-            else:
-                ref = c.p0 + v * (t_hold - c.t0) * 1e-9
-                vref = 0.0
+            ref, vref = ref_at(c, now)
             pos = c.pos
             e = ref - pos
             vel = c.vel
@@ -328,24 +324,13 @@ class AccFirmware:
             self.nmt.handle_frame(can_id, data)
 
     # -- servo -------------------------------------------------------------------------------
-    def _read(self, i: int, c: _Channel) -> None:
-        cpu = c.cpu
-        if not cpu:  # no encoder wired (spindle): nothing to read
-            return
-        raw = self.hal.read_encoder(i)
-        # The 32-bit counter wraps; the position is accumulated from wrapped deltas.
-        d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
-        c.last_raw = raw
-        c.counts += d
-        pos = c.counts / cpu
-        c.vel += c.beta * ((pos - c.pos) / self._tick_s - c.vel)
-        c.pos = pos
-
     def _ref(self, c: _Channel, t: int) -> tuple[float, float]:
-        """Interpolated reference and its slope at board time t."""
-        if t <= c.t_end + self.cfg.extrapolate_max_ns:
+        """Interpolated reference and its slope at board time t: the segment's line until
+        `t_end + extrapolate_max_ns`, then held there with zero slope."""
+        t_hold = c.t_end + self._extrap_ns
+        if t <= t_hold:
             return c.p0 + c.v * (t - c.t0) * 1e-9, c.v
-        return c.p0 + c.v * (c.t_end + self.cfg.extrapolate_max_ns - c.t0) * 1e-9, 0.0
+        return c.p0 + c.v * (t_hold - c.t0) * 1e-9, 0.0
 
     def _dac(self, i: int, c: _Channel, volts: float) -> None:
         lim = self.cfg.dac_volts
@@ -409,14 +394,25 @@ class AccFirmware:
             hal.probe(c.probe_dac, c.volts)
 
     def _sync_channel(self, i: int, c: _Channel, now: int) -> tuple[int, int]:
-        """Latch channel i at the SYNC instant: (TPDO1 raw position, TPDO2 raw ferr)."""
-        self._read(i, c)
+        """Latch channel i at the SYNC instant: (TPDO1 raw position, TPDO2 raw ferr).
+
+        The counter is latched for the TPDOs only (a real ACC latches it in hardware at SYNC):
+        the servo's own position and velocity state is updated by `on_tick` alone, so a SYNC
+        arriving between two servo ticks never splits a tick's position change.
+        """
         if c.is_rpm:
-            return round(c.vel * 60.0), 0  # measured spindle speed
-        ferr = self._ref(c, now)[0] - c.pos if c.active else 0.0
+            if c.cpu:  # an encoder is wired: measured speed (servo-tick estimate)
+                return round(c.vel * 60.0), 0
+            # No tachometer: the speed commanded to the amplifier (0 while disabled,
+            # saturated at the DAC's full scale).
+            return round(c.volts * c.cfg.torque_per_volt), 0
+        raw = self.hal.read_encoder(i)
+        d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+        pos = (c.counts + d) / c.cpu
+        ferr = self._ref(c, now)[0] - pos if c.active else 0.0
         c.ferr_sync = ferr
         f = round(ferr / _FERR_SCALE[c.cfg.kind])
-        return round(c.pos / c.scale), max(-32768, min(32767, f))
+        return round(pos / c.scale), max(-32768, min(32767, f))
 
     def _on_setpoint(self, data: bytes) -> None:
         raw = self._sp_codec.unpack(bytes(data))

@@ -123,24 +123,41 @@ def test_tracks_ramp() -> None:
     assert sim.fw.ch[0].faults == 0
 
 
+def _ferr_at_sync(sim: Sim, t: int) -> tuple[float, float]:
+    """SYNC at board time t (no servo tick in between): TPDO2 following errors [rad]."""
+    sim.t = t
+    sim.fw.on_frame(cm.SYNC_ID, b"\x01")
+    st = [d for _, i, d in sim.sent if i == 0x281][-1]
+    vals = cm.message("ACC1_STATUS").codec.unpack(st)
+    return vals[9] * 1e-6, vals[10] * 1e-6
+
+
 def test_interpolation_reaches_setpoint_at_next_sync() -> None:
+    # Both axes blocked at 0: the following error at a SYNC is the reference there, as the
+    # servo interrupt (on_tick) uses it.  Independent expectation: the straight line from the
+    # reference at arrival to the set-point at t(SYNC) + T_pc, held extrapolate_max_ns later.
     sim = Sim()
     sim.boot()
-    sim.run(T_PC * 3)
-    sim.run(T_PC * 4)
+    sim.blocked = [True, True]
+    sim.run(T_PC * 6)
     t_sync = sim.fw.t_sync_ns
+    assert t_sync == T_PC * 6
+    p_start = 0.0  # enabled at 0, no set-point yet: the reference holds there
     sim.t = t_sync + 1_500_000
-    sim.frame("ACC1_SETPOINT", 10_000, -5_000)  # 10 mrad, -5 mrad for the next SYNC
-    c0, c1 = sim.fw.ch
-    p_start = sim.fw._ref(c0, sim.t)[0]
-    for frac in (0.0, 0.5, 1.0):
-        t = round(sim.t + frac * (t_sync + T_PC - sim.t))
-        expected = p_start + frac * (0.010 - p_start)
-        assert sim.fw._ref(c0, t)[0] == pytest.approx(expected, abs=1e-12)
-    assert sim.fw._ref(c1, t_sync + T_PC)[0] == pytest.approx(-0.005, abs=1e-12)
+    sim.frame("ACC1_SETPOINT", 5_000, -3_000)  # 5 mrad, -3 mrad for the next SYNC
+    t_a = sim.t
+    for frac in (0.25, 0.5, 1.0):
+        t = round(t_a + frac * (t_sync + T_PC - t_a))
+        sim.run((t - 1) // 100_000 * 100_000)  # servo ticks before t
+        e0, e1 = _ferr_at_sync(sim, t)
+        assert e0 == pytest.approx(p_start + frac * (0.005 - p_start), abs=2e-6)
+        assert e1 == pytest.approx(frac * -0.003, abs=2e-6)
     # late next set-point: keeps the slope for extrapolate_max_ns, then holds
+    slope = 0.005 / ((t_sync + T_PC - t_a) * 1e-9)
     late = t_sync + T_PC + sim.fw.cfg.extrapolate_max_ns
-    assert sim.fw._ref(c0, late + 5_000_000) == (sim.fw._ref(c0, late)[0], 0.0)
+    e_hold = 0.005 + slope * sim.fw.cfg.extrapolate_max_ns * 1e-9
+    for t in (late, late + 5_000_000):
+        assert _ferr_at_sync(sim, t)[0] == pytest.approx(e_hold, abs=2e-6)
 
 
 def test_first_enable_starts_from_current_position() -> None:
@@ -194,7 +211,8 @@ def test_no_torque_without_power_and_no_windup() -> None:
     sim.power = True
     sim.run(301_000_000)
     # restarts from where the axis is: no jump back to the old set-point
-    assert sim.fw._ref(sim.fw.ch[0], sim.t)[0] == pytest.approx(0.05, abs=1e-5)
+    assert _ferr_at_sync(sim, sim.t)[0] == pytest.approx(0.0, abs=1e-5)
+    assert sim.q[0] == pytest.approx(0.05, abs=1e-5)
     assert sim.fw.ch[0].faults == 0
 
 
@@ -220,3 +238,115 @@ def test_pdos_only_when_operational() -> None:
     assert ids[-2:] == [0x181, 0x281]
     pos = cm.message("ACC1_POSITION").codec.unpack(sim.sent[-2][2])
     assert pos == pytest.approx((250_000, -125_000), abs=10)  # one count is 7.9 urad
+
+
+class RampHal:
+    """An ACC1 whose axes are driven from outside at constant speed (the DAC moves nothing):
+    encoder counts = counts_per_ms * t exactly, so the servo's velocity estimate must settle
+    to that speed and stay there."""
+
+    def __init__(self, counts_per_ms=(3, -2)) -> None:
+        self.t = 0
+        self.cpms = counts_per_ms
+        self.sent: list[tuple[int, int, bytes]] = []
+        self.dac: list[tuple[int, int, int]] = []
+
+    def now_ns(self) -> int:
+        return self.t
+
+    def can_send(self, can_id: int, data: bytes) -> bool:
+        self.sent.append((self.t, can_id, bytes(data)))
+        return True
+
+    def report(self, kind: str, **d) -> None:
+        pass
+
+    def probe(self, name: str, value: float) -> None:
+        pass
+
+    def read_encoder(self, ch: int) -> int:
+        return wrap32(self.cpms[ch] * self.t // 1_000_000)
+
+    def write_dac(self, ch: int, counts: int) -> None:
+        self.dac.append((self.t, ch, counts))
+
+    def set_amp_enable(self, ch: int, on: bool) -> None:
+        pass
+
+    def power_ok(self) -> bool:
+        return True
+
+
+def _ramp_run(sync_times: list[int]) -> RampHal:
+    hal = RampHal()
+    # Large limits: nothing trips, only the control law shows in the DAC.
+    chans = tuple(AccChannelConfig(n, "rot", CPU, 20.0, 3.0, ferr_limit=1.0, v_max=100.0)
+                  for n in ("theta1", "theta2"))
+    fw = AccFirmware(AccConfig(1, channels=chans), hal)
+    fw.on_reset()
+    fw.on_frame(0, nmt_frame(cm.NMT_START, 0))
+    m = cm.message("ACC1_CONTROL")
+    fw.on_frame(m.frame_id, m.codec.pack(1, 1, 0, 1))
+    syncs = sorted(sync_times)
+    for k in range(1, 120):
+        t_tick = k * 1_000_000
+        while syncs and syncs[0] < t_tick:
+            hal.t = syncs.pop(0)
+            fw.on_frame(cm.SYNC_ID, b"\x01")
+        hal.t = t_tick
+        fw.on_tick()
+    return hal
+
+
+def test_sync_between_servo_ticks_does_not_disturb_the_velocity_estimate() -> None:
+    # SYNCs at arbitrary phases between servo ticks (a real ACC latches its counter in
+    # hardware at SYNC).  The servo's velocity estimate feeds Kd (vref - v) into the DAC:
+    # the DAC sequence must be exactly the one of the same run without any SYNC.
+    sync_times = [round(18_200_000 * k + 1e6 * f)
+                  for k, f in zip(range(1, 7), (0.13, 0.5, 0.77, 0.01, 0.99, 0.31), strict=True)]
+    quiet = _ramp_run([])
+    synced = _ramp_run(sync_times)
+    assert len(quiet.dac) > 150
+    assert [(t, ch, c) for t, ch, c in synced.dac] == quiet.dac
+    # TPDO1 carries the counter latched at the SYNC instant (one count: 7.9 urad).
+    pos = [(t, cm.message("ACC1_POSITION").codec.unpack(d))
+           for t, i, d in synced.sent if i == 0x181]
+    assert [t for t, _ in pos] == sync_times
+    for t, (p0, p1) in pos:
+        assert p0 * 1e-6 == pytest.approx((3 * t // 1_000_000) / CPU, abs=1e-6)
+        assert p1 * 1e-6 == pytest.approx((-2 * t // 1_000_000) / CPU, abs=1e-6)
+
+
+class SpindleHal(RampHal):
+    def __init__(self) -> None:
+        super().__init__((0, 0))
+        self.power = True
+
+    def power_ok(self) -> bool:
+        return self.power
+
+
+def test_spindle_position_signal_is_the_commanded_rpm() -> None:
+    # ACC3: pitch + spindle (no tachometer: counts_per_unit 0, 3000 rpm per volt).
+    hal = SpindleHal()
+    fw = AccFirmware(AccConfig(3), hal)
+    fw.on_reset()
+    fw.on_frame(0, nmt_frame(cm.NMT_START, 0))
+    sp, ctl = cm.message("ACC3_SETPOINT"), cm.message("ACC3_POSITION")
+
+    def spindle_at_sync(enable: int, rpm: int) -> int:
+        m = cm.message("ACC3_CONTROL")
+        fw.on_frame(m.frame_id, m.codec.pack(1, enable, 0, 1))
+        fw.on_frame(sp.frame_id, sp.codec.pack(0, rpm))
+        hal.t += 1_000_000
+        fw.on_tick()
+        hal.t += 400_000
+        fw.on_frame(cm.SYNC_ID, b"\x01")
+        return ctl.codec.unpack([d for _, i, d in hal.sent if i == ctl.frame_id][-1])[1]
+
+    assert spindle_at_sync(1, 1500) == 1500
+    assert spindle_at_sync(1, -2400) == -2400
+    assert spindle_at_sync(1, 40_000) == 30_000  # saturated at 10 V * 3000 rpm/V
+    assert spindle_at_sync(0, 1500) == 0  # disabled: nothing commanded
+    hal.power = False
+    assert spindle_at_sync(1, 1500) == 0  # unpowered: the channel is not active
