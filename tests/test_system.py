@@ -247,3 +247,18 @@ def test_same_seed_same_trace_bytes(move_run, tmp_path):
     other = tmp_path / "other"
     execute(RunSpec("move", seed=1), other)
     assert (other / "trace.log").read_bytes() != (move_run / "trace.log").read_bytes()
+
+
+@pytest.mark.parametrize("fmt", ["pcap", "asc", "blf", "csv"])
+def test_run_writes_the_trace_in_the_chosen_format(tmp_path, fmt):
+    spec = RunSpec("move", seed=0, max_sim_s=0.5)
+    execute(spec, tmp_path / "log")
+    execute(spec, tmp_path / fmt, trace_name=f"trace.{fmt}")
+    ref = list(can.LogReader(str(tmp_path / "log" / "trace.log")))
+    got = list(can.LogReader(str(tmp_path / fmt / f"trace.{fmt}")))
+    assert len(got) == len(ref) > 100
+    for a, b in zip(ref, got, strict=True):
+        assert (a.arbitration_id, bytes(a.data), a.is_error_frame) == \
+               (b.arbitration_id, bytes(b.data), b.is_error_frame)
+        # python-can's ASC reader gives times relative to the measurement start.
+        assert abs((a.timestamp - ref[0].timestamp) - (b.timestamp - got[0].timestamp)) < 2e-6
