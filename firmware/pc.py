@@ -243,6 +243,7 @@ class PcFirmware:
                     break
             else:
                 self.sem_busy_count += 1
+                self.stale_ticks += 1  # no new good block this tick
                 return
             w = hal.dpm_read(dm.FORCE_SEQ, _READ_LEN)
             hal.dpm_sem_release(dm.SEM_FORCE)
@@ -252,8 +253,9 @@ class PcFirmware:
         seq, seq_end = w[dm.FORCE_SEQ], w[dm.FORCE_SEQ_END]
         if seq != seq_end:
             # The SP was writing while we read (possible only without the semaphore):
-            # keep the last good block.
+            # keep the last good block, but a tick without a new good block is stale.
             self.torn_count += 1
+            self.stale_ticks += 1
             hal.report("torn_read", seq=seq, seq_end=seq_end, count=self.torn_count)
             return
         if seq == self.force_seq:
@@ -364,7 +366,12 @@ class PcFirmware:
             self.q_cmd = q
         else:
             self.q_cmd = self.q_meas
+        seen = self.pos_seen
         for n in self.cfg.acc_nodes:
+            if n not in seen:
+                # Nothing is known of this node's axes yet: a set-point now could only be a
+                # made-up position.  Its first ACCn_POSITION starts them (from q_meas).
+                continue
             raw = []
             for idx, (_name, kind) in zip(self._layout[n], cm.ACC_CHANNELS[n], strict=True):
                 if idx is None:
@@ -395,6 +402,8 @@ class PcFirmware:
         if ctl != getattr(self, "_ctl_word_sent", None):
             hal.dpm_write(dm.PC_CONTROL, [ctl])
             self._ctl_word_sent = ctl
+        if len(seen) < len(self.cfg.acc_nodes):
+            return  # no commanded pose to show until every axis has been measured
         try:
             pose = kin.fk(q, self.cfg.kin)
         except (ValueError, OverflowError):

@@ -98,6 +98,7 @@ class World:
         self.sp = SafetyFirmware(self.sp_cfg, self.sp_hal)
         self.enables = {n: (0, 0) for n in (1, 2, 3)}
         self.setpoints_log: list[tuple[float, ...]] = []
+        self.reporting = {1, 2, 3}  # ACCs whose POSITION / STATUS reach the PC
         self.sp.on_reset()
         self.pc.on_reset()
 
@@ -110,7 +111,7 @@ class World:
 
     def acc_reply(self) -> None:
         """Ideal ACCs: at SYNC report q_actual, which then jumps to the received set-point."""
-        for n in (1, 2, 3):
+        for n in sorted(self.reporting):
             (a0, k0), (a1, k1) = cm.ACC_CHANNELS[n]
             i0 = cm.AXES.index(a0)
             raw = [round(self.q_actual[i0] / cm.KIND_SCALE[k0]),
@@ -281,3 +282,66 @@ def test_emcy_stops_motion() -> None:
     w.tick()
     assert w.pc.state == "fault" and w.pc.verb is None and not w.pc.servo_on
     assert "emcy" in w.kinds() and "verb_abort" in w.kinds()
+
+
+def test_persistent_torn_block_is_stale_intermittent_is_not() -> None:
+    w = World(PcConfig(use_semaphore=False))
+    _ready(w)
+    for k in range(20):  # every other read torn, the last one good
+        if k % 2 == 0:
+            w.dpm.during_read = lambda: w.sp.on_sample((0, 0, 100, 0, 0, 0))
+        w.tick()
+    assert w.pc.torn_count == 10 and "force_stale" not in w.kinds() and w.pc.state == "idle"
+    n = w.pc.cfg.stale_ticks_fault
+    for k in range(n):  # every read torn: the PC has no new good block
+        w.dpm.during_read = lambda: w.sp.on_sample((0, 0, 100, 0, 0, 0))
+        w.tick()
+        assert ("force_stale" in w.kinds()) == (k == n - 1)
+    assert w.pc.state == "fault"
+
+
+def test_semaphore_never_granted_is_stale() -> None:
+    w = World()
+    _ready(w)
+    w.dpm.sem = "stuck"  # a third party holds SEM_FORCE: neither port gets it
+    n = w.pc.cfg.stale_ticks_fault
+    for k in range(n):
+        w.tick()
+        assert ("force_stale" in w.kinds()) == (k == n - 1)
+    assert w.pc.state == "fault" and w.pc.sem_busy_count == n
+
+
+def _setpoints(w: World) -> dict[int, tuple[float, float]]:
+    out = {}
+    for i, d in w.pc_hal.sent:
+        n = i - cm.RPDO_BASE[0]
+        if n in (1, 2, 3):
+            raw = cm.message(f"ACC{n}_SETPOINT").codec.unpack(d)
+            out[n] = tuple(r * cm.KIND_SCALE[k] for (_a, k), r in
+                           zip(cm.ACC_CHANNELS[n], raw, strict=True))
+    return out
+
+
+def test_setpoints_only_after_the_node_position_arrived() -> None:
+    q0 = (0.3, 1.5708, 0.045, 0.2, 0.1)
+    w = World(q0=q0)
+    w.reporting = set()
+    _ready(w)
+    for _ in range(3):
+        w.tick()
+        assert _setpoints(w) == {}
+        assert "cmd_x" not in w.pc_hal.probes
+    w.reporting = {1}
+    w.tick()  # ACC1 reports after this tick's SYNC
+    assert _setpoints(w) == {}
+    w.tick()
+    assert _setpoints(w) == {1: pytest.approx((0.3, 1.5708), abs=1e-6)}
+    assert "cmd_x" not in w.pc_hal.probes
+    w.reporting = {1, 2, 3}
+    w.tick()
+    w.tick()
+    sp = _setpoints(w)
+    assert sp[1] == pytest.approx((0.3, 1.5708), abs=1e-6)
+    assert sp[2] == pytest.approx((0.045, 0.2), abs=1e-6)
+    assert sp[3] == pytest.approx((0.1, 0.0), abs=1e-6)  # pitch, spindle 0 rpm
+    assert w.pc_hal.probes["q_cmd.theta2"] == pytest.approx(1.5708, abs=1e-6)
