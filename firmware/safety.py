@@ -89,6 +89,9 @@ class SafetyConfig:
     acc_silent_syncs: int = 3  # SYNCs without an ACC position report count as a mismatch
     pc_watchdog_ns: int = 200_000_000  # PC_HEARTBEAT must change this often; 0 = off
     pc_watchdog_trips_relay: bool = True
+    # Power still sensed this long after a stop dropped the permit: the relay did not open
+    # (welded contact); reported once.  The relay's own opening time is about 8 ms.
+    relay_open_timeout_ns: int = 50_000_000
     heartbeat_period_ns: int = DEFAULT_HEARTBEAT_PERIOD_NS
 
     def __post_init__(self) -> None:
@@ -135,6 +138,9 @@ class SafetyFirmware:
         self.force_mag_n = 0.0
         self.pause = False
         self.stop = False
+        self._stop_ns = 0  # when the stop latched
+        self._stop_power_off = False  # power seen off since the stop latched
+        self._relay_stuck_reported = False
         self.guard = False
         self.pause_check = False
         self.permit = False
@@ -174,6 +180,8 @@ class SafetyFirmware:
         1 kHz hot path: scaling unrolled, one clock read, one power read, one DPM block read;
         SP_STATUS and SP_STOP_THRESHOLD are rewritten only when the status word changed
         (SP_HEARTBEAT, the sample counter, is written every sample, as is the force block).
+        The PC watchdog, the relay permit and the status word each have one definition
+        (`_watchdog`, `_update_permit`, `status_word`), shared with the CAN-side handlers.
         """
         hal = self.hal
         cfg = self.cfg
@@ -191,32 +199,35 @@ class SafetyFirmware:
         self.samples += 1
         now = hal.now_ns()
 
-        # Stop first: nothing below may delay opening the relay.
+        # Stop first: nothing below may delay opening the relay.  Stop iff |F| >= threshold,
+        # the exact complement of the permit's |F| < threshold.
         power = hal.power_sensed()
         stop_th = cfg.stop_threshold_n
-        if mag > stop_th:
+        if self.stop and not power:
+            self._stop_power_off = True
+        if mag >= stop_th:
             if not self.stop:
                 self.stop = True
+                self._stop_ns = now
+                self._stop_power_off = not power
+                self._relay_stuck_reported = False
                 hal.report("force_stop", force_n=mag, threshold_n=stop_th)
                 self._emcy(EMCY_FORCE_STOP, 0xFF, round(mag / dm.FORCE_SCALE_N))
-        elif self.stop and power:
-            self.stop = False  # below threshold and the operator has re-closed the relay
+        elif self.stop and power and self._stop_power_off:
+            # Below the threshold, the relay did open, and the operator has re-closed it.
+            self.stop = False
+        if (self.stop and power and not self._stop_power_off and not self._relay_stuck_reported
+                and now - self._stop_ns > cfg.relay_open_timeout_ns):
+            # The permit is low but the rail is still live: welded relay.  The stop stays
+            # latched (the PC keeps seeing STOP) until power has really been off.
+            self._relay_stuck_reported = True
+            hal.report("relay_not_open", force_n=mag, since_ns=now - self._stop_ns)
         self._have_sample = True
 
         # What the PC wrote: thresholds, control bits, its heartbeat (one block read).
         pause_raw, guard_raw, control, pc_hb = hal.dpm_read(PC_PAUSE_THRESHOLD, 4)
-        wd_ns = cfg.pc_watchdog_ns
-        if pc_hb != self._pc_hb or (wd_ns and self._pc_hb_ns and not self.pc_watchdog_expired
-                                    and now - self._pc_hb_ns > wd_ns):
-            self._watchdog(pc_hb, now)  # changed, or armed and silent too long
-        # Relay permit (_update_permit, inlined).
-        ok = (mag < stop_th
-              and not (self.mismatch and cfg.mismatch_trips_relay)
-              and not (self.pc_watchdog_expired and cfg.pc_watchdog_trips_relay))
-        if ok != self.permit:
-            self.permit = ok
-            hal.set_relay_permit(ok)
-            hal.report("relay_permit", on=ok)
+        self._watchdog(pc_hb, now)
+        self._update_permit(mag)
         pause_th = pause_raw * _FORCE_SCALE_N if pause_raw else cfg.pause_threshold_default_n
         check = bool(control & CONTROL_PAUSE_CHECK)
         clear = bool(control & CONTROL_CLEAR_PAUSE)
@@ -232,7 +243,7 @@ class SafetyFirmware:
         else:
             self.guard = False
 
-        # Force block (_publish, inlined) under the semaphore.
+        # Force block under the semaphore.
         if hal.dpm_sem_request(SEM_FORCE):
             seq = self.seq = (self.seq + 1) & 0xFFFF
             t_us = (now // 1000) & 0xFFFF_FFFF
@@ -255,11 +266,7 @@ class SafetyFirmware:
         else:
             self.sem_busy += 1
         self.pause_check = check
-        status = ((STATUS_PAUSE if self.pause else 0) | (STATUS_STOP if self.stop else 0)
-                  | (STATUS_PERMIT if ok else 0) | (STATUS_POWER if power else 0)
-                  | (STATUS_GUARD if self.guard else 0)
-                  | (STATUS_ENC_MISMATCH if self.mismatch else 0)
-                  | (STATUS_PAUSE_CHECK if check else 0))  # status_word(power), inlined
+        status = self.status_word(power)
         if status != self._status_written:
             self._status_written = status
             hal.dpm_write(SP_STATUS, [status, _w16(self._stop_threshold_raw),

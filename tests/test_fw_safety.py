@@ -220,3 +220,56 @@ def test_stop_threshold_default_is_paper_context() -> None:
     assert CFG.stop_threshold_n == pytest.approx(20 * 4.4482216, rel=1e-6)
     assert CFG.stop_threshold_n > CFG.pause_threshold_default_n > 8 * 4.448
     assert math.isfinite(CFG.enc_tolerance[2])
+
+
+def test_stop_flag_and_permit_agree_at_the_threshold() -> None:
+    # A threshold the 12-bit chain hits exactly: 1000 counts * 10/2048 V * 20 N/V.
+    th = 1000 * (10.0 / 2048) * 20.0
+    cfg = SafetyConfig(stop_threshold_n=th)
+    for n, stop in ((999, False), (1000, True)):
+        hal = Hal()
+        sp = SafetyFirmware(cfg, hal)
+        sp.on_reset()
+        hal.t += 1_000_000
+        sp.on_sample((0, 0, 0, 0, 0, 0))
+        hal.power = True
+        hal.t += 1_000_000
+        sp.on_sample((0, 0, n, 0, 0, 0))
+        assert sp.stop is stop and hal.permit is (not stop)
+        assert bool(hal.mem[dm.SP_STATUS] & dm.STATUS_STOP) is stop
+        assert bool(hal.mem[dm.SP_STATUS] & dm.STATUS_PERMIT) is (not stop)
+        assert ("force_stop" in [k for k, _ in hal.reports]) is stop
+
+
+class WeldedHal(Hal):
+    """The relay contact is welded: dropping the permit does not cut the power."""
+
+    def set_relay_permit(self, on: bool) -> None:
+        self.permit = on
+
+
+def test_stop_persists_while_a_welded_relay_keeps_power_on() -> None:
+    hal = WeldedHal()
+    sp = SafetyFirmware(CFG, hal)
+    sp.on_reset()
+    sample(sp, hal, 0.0)
+    hal.power = True
+    sample(sp, hal, CFG.stop_threshold_n + 10, n=30)
+    assert sp.stop and hal.permit is False and hal.power  # the relay did not open
+    assert hal.mem[dm.SP_STATUS] & dm.STATUS_STOP  # the PC sees STOP
+    assert "relay_not_open" not in [k for k, _ in hal.reports]  # 30 ms: still opening
+    sample(sp, hal, CFG.stop_threshold_n + 10, n=30)
+    assert [k for k, _ in hal.reports].count("relay_not_open") == 1
+    # Force gone, but power was never off: the stop stays, the PC keeps seeing STOP.
+    sample(sp, hal, 5.0, n=50)
+    assert sp.stop and hal.mem[dm.SP_STATUS] & dm.STATUS_STOP
+    assert hal.permit is True  # the permit only follows the force
+    # Power really cut (relay repaired, rail off), then re-closed by the operator.
+    hal.power = False
+    sample(sp, hal, 5.0)
+    assert sp.stop
+    hal.power = True
+    sample(sp, hal, 5.0)
+    assert not sp.stop and not hal.mem[dm.SP_STATUS] & dm.STATUS_STOP
+    assert [k for k, _ in hal.reports].count("relay_not_open") == 1
+    assert [k for k, _ in hal.reports].count("force_stop") == 1
