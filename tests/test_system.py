@@ -62,10 +62,14 @@ def test_trace_boot_nmt_sync_pdos_heartbeats(frames):
               if 0x701 <= m.arbitration_id <= 0x705 and bytes(m.data) == b"\x00"}
     assert booted == {1, 2, 3, 4, 5}
     # SYNC each tick; between consecutive SYNCs each node's set-point and status PDOs once.
+    # SYNC 1 precedes NMT Start; SYNC 2 brings the first positions, so the PC's first
+    # set-points (sent only once a node's position is known) follow SYNC 3.
     sync_idx = [i for i, a in enumerate(ids) if a == cm.SYNC_ID]
     per_cycle = {0x201, 0x202, 0x203, 0x181, 0x182, 0x183, 0x281, 0x282, 0x283,
                  0x184, 0x284, 0x384}
-    for a, b in zip(sync_idx[1:-1], sync_idx[2:], strict=False):
+    first = [ids[i] for i in range(sync_idx[1] + 1, sync_idx[2])]
+    assert not {0x201, 0x202, 0x203} & set(first)  # no set-point before any position
+    for a, b in zip(sync_idx[2:-1], sync_idx[3:], strict=False):
         cycle = [ids[i] for i in range(a + 1, b)]
         for pdo in per_cycle:
             assert cycle.count(pdo) == 1, (hex(pdo), a)
