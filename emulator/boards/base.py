@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import simpy
+from simpy.events import Timeout
 
 from emulator.can.frame import Frame
 from emulator.clock import Oscillator
@@ -106,9 +107,8 @@ class Board:
         return self.osc.tick_time(n)
 
     def _arm(self) -> None:
-        t = self.tick_time(self._n)
-        ev = self.env.timeout(max(0, t - self.env.now))
-        ev.callbacks.append(self._fire)
+        delay = self.tick_time(self._n) - self.env._now
+        Timeout(self.env, delay if delay > 0 else 0).callbacks.append(self._fire)
 
     def _fire(self, _ev: simpy.Event) -> None:
         self._n += 1

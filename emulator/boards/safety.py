@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -37,27 +38,27 @@ class SafetyBoard(DpmHalMixin, Board):
         self.volt_faults: list[Callable[[list[float]], list[float]]] = []
         self.count_faults: list[Callable[[list[int]], list[int]]] = []
         self.encoder_faults: list[list[Callable[[int], int]]] = [[] for _ in range(5)]
+        self._converting: deque[tuple[int, ...]] = deque()  # held samples being converted
 
-    def quantise(self, volts: list[float]) -> list[int]:
+    def quantise(self, volts: list[float] | tuple[float, ...]) -> list[int]:
         """Bipolar two's-complement converter with clipping at the rails."""
-        full, k = self._full, self._counts_per_volt
-        out = []
-        for v in volts:
-            c = int(round(v * k))
-            out.append(full if c > full else (-full - 1 if c < -full - 1 else c))
-        return out
+        full, low, k = self._full, -self._full - 1, self._counts_per_volt
+        return [min(full, max(low, round(v * k))) for v in volts]
 
     def on_timer(self) -> None:
-        volts = [float(v) for v in self._plant.sync().force_sensor_volts()]
-        for f in self.volt_faults:
-            volts = f(volts)
+        volts = self._plant.sync().force_sensor_volts()  # held at this A/D clock edge
+        if self.volt_faults:
+            volts = [float(v) for v in volts]
+            for f in self.volt_faults:
+                volts = f(volts)
         counts = self.quantise(volts)
         for f in self.count_faults:
             counts = f(counts)
-        ev = self.env.timeout(self.adc.conversion_ns)
-        ev.callbacks.append(lambda _e, c=tuple(counts): self._converted(c))
+        self._converting.append(tuple(counts))
+        self.env.timeout(self.adc.conversion_ns).callbacks.append(self._converted)
 
-    def _converted(self, counts: tuple[int, ...]) -> None:
+    def _converted(self, _ev: object) -> None:
+        counts = self._converting.popleft()
         if not self.halted:
             self.firmware.on_sample(counts)
 
