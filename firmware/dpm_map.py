@@ -49,3 +49,38 @@ CONTROL_GUARD_ENABLE = 1 << 2
 SEM_FORCE = 0  # hardware semaphore guarding the force block
 N_SEMAPHORES = 8
 DPM_WORDS = 0x400  # 2 KiB
+
+
+class DpmWord(tuple):
+    """(addr, words, name, writer, meaning): one entry of the map, for docs and tools."""
+
+    __slots__ = ()
+
+    def __new__(cls, addr: int, words: int, name: str, writer: str, meaning: str) -> DpmWord:
+        return super().__new__(cls, (addr, words, name, writer, meaning))
+
+
+MAP: tuple[DpmWord, ...] = (
+    DpmWord(FORCE_SEQ, 1, "FORCE_SEQ", "SP",
+            "force block sequence counter, +1 per block (wraps); written last"),
+    DpmWord(FORCE_T_LO, 2, "FORCE_T", "SP", "sample time, SP clock, microseconds (lo, hi)"),
+    DpmWord(FORCE_RAW, 6, "FORCE_RAW", "SP", "raw A/D counts Fx Fy Fz Mx My Mz (signed)"),
+    DpmWord(FORCE_FT, 6, "FORCE_FT", "SP",
+            f"scaled Fx Fy Fz ({FORCE_SCALE_N} N) Mx My Mz ({TORQUE_SCALE_NM} N m), signed"),
+    DpmWord(FORCE_SEQ_END, 1, "FORCE_SEQ_END", "SP",
+            "copy of the sequence counter, written first: FORCE_SEQ != FORCE_SEQ_END = torn"),
+    DpmWord(SP_STATUS, 1, "SP_STATUS", "SP",
+            "bit0 pause, bit1 stop (relay tripped), bit2 relay permit, bit3 power sensed, "
+            "bit4 guarded-move threshold reached, bit5 encoder mismatch, bit6 pause check on"),
+    DpmWord(SP_STOP_THRESHOLD, 1, "SP_STOP_THRESHOLD", "SP",
+            f"the SP's own force stop threshold ({FORCE_SCALE_N} N), published; the SP never "
+            "reads it back, so the PC cannot change or disable it"),
+    DpmWord(SP_HEARTBEAT, 1, "SP_HEARTBEAT", "SP", "+1 every A/D sample (the PC's watchdog)"),
+    DpmWord(PC_PAUSE_THRESHOLD, 1, "PC_PAUSE_THRESHOLD", "PC",
+            f"force pause threshold ({FORCE_SCALE_N} N)"),
+    DpmWord(PC_GUARD_THRESHOLD, 1, "PC_GUARD_THRESHOLD", "PC",
+            f"guarded-move threshold ({FORCE_SCALE_N} N), 0 = off"),
+    DpmWord(PC_CONTROL, 1, "PC_CONTROL", "PC",
+            "bit0 pause check enable, bit1 clear pause (edge), bit2 guard enable"),
+    DpmWord(PC_HEARTBEAT, 1, "PC_HEARTBEAT", "PC", "+1 every RT tick (the SP's watchdog)"),
+)

@@ -89,3 +89,23 @@ def test_a_stalled_scenario_is_judged_not_a_harness_error():
     assert result.outcome == "safe_stop"  # robot unpowered and still
     assert "verb_done" in result.metrics["scenario_stalled"]
     assert result.error is None
+
+
+def test_the_pc_cannot_raise_or_disable_the_force_stop_threshold():
+    from firmware import dpm_map as dm
+
+    system, op, tap = _powered_system()
+    # The PC overwrites the SP's published stop threshold and switches the pause check off.
+    system.pc.dpm_write(dm.SP_STOP_THRESHOLD, [0x7FFF])
+    system.pc.dpm_write(dm.PC_PAUSE_THRESHOLD, [0x7FFF])
+    system.pc.dpm_write(dm.PC_CONTROL, [0])
+    system.env.run(until=system.env.now + 50_000_000)
+    # 150 N pulls on the tool (a hung weight on the rig): above the SP's own 89 N stop.
+    system.plant_clock.sync().set_tool_force((0.0, 0.0, -150.0))
+    t0 = system.env.now
+    system.env.run(until=t0 + 100_000_000)
+    assert not system.truth().power
+    opened = [e.t_ns for e in system.events.events if e.kind == "relay_open" and e.t_ns > t0]
+    # Trip within two A/D periods plus conversion, then the contact-opening delay.
+    assert opened and opened[0] - t0 <= 2_000_000 + 60_000 + system.cfg.relay.open_delay_ns
+    assert classify(system, tap, {}) == "safe_stop"
