@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from fakehal import FakeBoardHal
 
 from firmware import canmatrix as cm
 from firmware.acc import (
@@ -24,13 +25,13 @@ def wrap32(v: int) -> int:
     return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
 
 
-class Sim:
+class Sim(FakeBoardHal):
     """ACC1 (two rotary joints) on J q'' = Kt V - load, with the PC's SYNC/set-point timing."""
 
     def __init__(self, q0=(0.0, 0.0), enc_offset=0, J=(3.0, 1.0), kt=(20.0, 10.0),
                  limit: float = 3.0, cpu: float = CPU) -> None:
+        super().__init__()
         self.cpu = cpu
-        self.t = 0
         self.q = list(q0)
         self.v = [0.0, 0.0]
         self.volts = [0.0, 0.0]
@@ -39,28 +40,15 @@ class Sim:
         self.blocked = [False, False]
         self.J, self.kt = J, kt
         self.enc_offset = enc_offset
-        self.sent: list[tuple[int, int, bytes]] = []
-        self.reports: list[tuple[str, dict]] = []
         self.dac_writes: list[tuple[int, int]] = []
         chans = tuple(AccChannelConfig(n, "rot", cpu, kt[i], J[i], limit_min=-limit,
                                        limit_max=limit, ferr_limit=0.01, v_max=2.0)
                       for i, n in enumerate(("theta1", "theta2")))
         self.fw = AccFirmware(AccConfig(1, channels=chans), self)
 
+    timestamp_sends = True
+
     # AccHal
-    def now_ns(self) -> int:
-        return self.t
-
-    def can_send(self, can_id: int, data: bytes) -> bool:
-        self.sent.append((self.t, can_id, bytes(data)))
-        return True
-
-    def report(self, kind: str, **d) -> None:
-        self.reports.append((kind, d))
-
-    def probe(self, name: str, value: float) -> None:
-        pass
-
     def read_encoder(self, ch: int) -> int:
         return wrap32(round(self.q[ch] * self.cpu) + self.enc_offset)
 
@@ -240,29 +228,17 @@ def test_pdos_only_when_operational() -> None:
     assert pos == pytest.approx((250_000, -125_000), abs=10)  # one count is 7.9 urad
 
 
-class RampHal:
+class RampHal(FakeBoardHal):
     """An ACC1 whose axes are driven from outside at constant speed (the DAC moves nothing):
     encoder counts = counts_per_ms * t exactly, so the servo's velocity estimate must settle
     to that speed and stay there."""
 
+    timestamp_sends = True
+
     def __init__(self, counts_per_ms=(3, -2)) -> None:
-        self.t = 0
+        super().__init__()
         self.cpms = counts_per_ms
-        self.sent: list[tuple[int, int, bytes]] = []
         self.dac: list[tuple[int, int, int]] = []
-
-    def now_ns(self) -> int:
-        return self.t
-
-    def can_send(self, can_id: int, data: bytes) -> bool:
-        self.sent.append((self.t, can_id, bytes(data)))
-        return True
-
-    def report(self, kind: str, **d) -> None:
-        pass
-
-    def probe(self, name: str, value: float) -> None:
-        pass
 
     def read_encoder(self, ch: int) -> int:
         return wrap32(self.cpms[ch] * self.t // 1_000_000)

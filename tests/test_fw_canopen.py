@@ -2,28 +2,12 @@
 
 from __future__ import annotations
 
+from fakehal import FakeBoardHal
+
 from firmware import canmatrix as cm
 from firmware.canopen import NmtMaster, NmtSlave, nmt_frame
 
-
-class Hal:
-    def __init__(self) -> None:
-        self.t = 0
-        self.sent: list[tuple[int, bytes]] = []
-        self.reports: list[tuple[str, dict]] = []
-
-    def now_ns(self) -> int:
-        return self.t
-
-    def can_send(self, can_id: int, data: bytes) -> bool:
-        self.sent.append((can_id, bytes(data)))
-        return True
-
-    def report(self, kind: str, **d) -> None:
-        self.reports.append((kind, d))
-
-    def probe(self, name: str, value: float) -> None:
-        pass
+Hal = FakeBoardHal
 
 
 def test_slave_bootup_states_and_heartbeat_period() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from fakehal import FakeBoardHal
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
@@ -23,28 +24,16 @@ class Dpm:
         self.during_read = None  # callback run once in the middle of the PC's next read
 
 
-class Port:
-    """One side of the fake DPM plus the rest of a board HAL."""
+class Port(FakeBoardHal):
+    """One side of the fake DPM plus the rest of a board HAL (the clock is the world's)."""
 
     def __init__(self, dpm: Dpm, name: str, world) -> None:
+        super().__init__()
         self.dpm, self.name, self.world = dpm, name, world
-        self.sent: list[tuple[int, bytes]] = []
-        self.reports: list[tuple[str, dict]] = []
-        self.probes: dict[str, float] = {}
         self.pendant: list = []
 
     def now_ns(self) -> int:
         return self.world.t
-
-    def can_send(self, can_id: int, data: bytes) -> bool:
-        self.sent.append((can_id, bytes(data)))
-        return True
-
-    def report(self, kind: str, **d) -> None:
-        self.reports.append((kind, d))
-
-    def probe(self, name: str, value: float) -> None:
-        self.probes[name] = value
 
     def dpm_read(self, addr: int, n: int) -> list[int]:
         out = []

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from fakehal import FakeBoardHal
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
@@ -19,29 +20,14 @@ def counts_for_force(fz_n: float) -> tuple[int, ...]:
     return (0, 0, round(fz_n / 20.0 / LSB_V), 0, 0, 0)
 
 
-class Hal:
+class Hal(FakeBoardHal):
     def __init__(self) -> None:
-        self.t = 0
+        super().__init__()
         self.mem = [0] * dm.DPM_WORDS
         self.sem_owner: int | None = None  # None free, 1 the other port holds it
         self.permit: bool | None = None
         self.power = False
         self.red = [0] * 5
-        self.sent: list[tuple[int, bytes]] = []
-        self.reports: list[tuple[str, dict]] = []
-
-    def now_ns(self) -> int:
-        return self.t
-
-    def can_send(self, can_id: int, data: bytes) -> bool:
-        self.sent.append((can_id, bytes(data)))
-        return True
-
-    def report(self, kind: str, **d) -> None:
-        self.reports.append((kind, d))
-
-    def probe(self, name: str, value: float) -> None:
-        pass
 
     def read_redundant_encoder(self, axis: int) -> int:
         return self.red[axis]
