@@ -36,6 +36,7 @@ class DualPortMemory:
     def __init__(self, cfg: DpmConfig, now: Callable[[], int]) -> None:
         self.cfg = cfg
         self._now = now
+        self._words = cfg.words
         # Per word: list of (commit_time_ns, value), oldest first, pruned as time passes.
         self._hist: list[list[tuple[int, int]]] = [[(0, 0)] for _ in range(cfg.words)]
         # Per semaphore: (owner port name or None, acquired at, released at or None)
@@ -94,7 +95,9 @@ class DpmPort:
         self.accesses = 0
 
     def _next_slot(self) -> int:
-        start = max(self._mem._now(), self._busy_until)
+        start = self._mem._now()
+        if start < self._busy_until:
+            start = self._busy_until
         self._busy_until = start + self.access_ns
         self.accesses += 1
         return self._busy_until
@@ -106,32 +109,58 @@ class DpmPort:
     def read(self, addr: int, n: int) -> list[int]:
         self._check(addr, n)
         mem = self._mem
-        t = max(mem._now(), self._busy_until)
+        now = mem._now()
+        t = self._busy_until
+        if t < now:
+            t = now
         step = self.access_ns
         out = []
-        for a in range(addr, addr + n):
-            t += step
-            out.append(mem._read_word(self.name, a, t))
+        if mem.faults:
+            for a in range(addr, addr + n):
+                t += step
+                out.append(mem._read_word(self.name, a, t))
+        else:
+            # _read_word without fault points, inlined (the PC's and SP's block reads)
+            hist = mem._hist
+            for a in range(addr, addr + n):
+                t += step
+                h = hist[a]
+                last = h[-1]
+                if last[0] <= t:
+                    out.append(last[1])
+                else:
+                    value = 0
+                    for t_commit, v in h:
+                        if t_commit > t:
+                            break
+                        value = v
+                    out.append(value)
         self._busy_until = t
         self.accesses += n
         return out
 
     def write(self, addr: int, words: list[int]) -> None:
-        # The hot path of the SP's 1 kHz publication: inlined history update.
+        # The hot path of the SP's 1 kHz publication: inlined range check and history update.
         n = len(words)
-        self._check(addr, n)
         mem = self._mem
+        if addr < 0 or addr + n > mem._words:
+            self._check(addr, n)
         now = mem._now()
         hist = mem._hist
-        t = max(now, self._busy_until)
+        t = self._busy_until
+        if t < now:
+            t = now
         step = self.access_ns
-        for a in range(addr, addr + n):
+        a = addr
+        for w in words:
             t += step
-            last = hist[a][-1]
+            h = hist[a]
+            last = h[-1]
             if last[0] <= now:  # older values are invisible to every future access
-                hist[a] = [last, (t, words[a - addr] & 0xFFFF)]
+                hist[a] = [last, (t, w & 0xFFFF)]
             else:  # a write still pending (maybe the other port's): keep history time-ordered
-                insort(hist[a], (t, words[a - addr] & 0xFFFF))
+                insort(h, (t, w & 0xFFFF))
+            a += 1
         self._busy_until = t
         self.accesses += n
 

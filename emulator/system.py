@@ -120,7 +120,7 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
     bus = CanBus(env, bitrate=cfg.bus.bitrate, epoch_ns=cfg.bus.epoch_ns, name=cfg.bus.name)
     plant = Plant(cfg.plant, rngs["plant"])
     pclock = PlantClock(env, plant)
-    dpm = DualPortMemory(cfg.dpm, lambda: env.now)
+    dpm = DualPortMemory(cfg.dpm, lambda: env._now)  # the property would cost a call
 
     def rail(on: bool) -> None:
         pclock.sync().set_power(on)

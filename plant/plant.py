@@ -275,8 +275,21 @@ class Plant:
         if v == self._vraw[axis]:
             return                        # zero-order hold: nothing changed
         self._vraw[axis] = v
-        self._volts[axis] = max(-10.0, min(10.0, v))
-        self._update_amp(axis)
+        # clip to +-10 V (max/min written out: this runs at every DAC change)
+        c = v if v < 10.0 else 10.0
+        self._volts[axis] = c if c > -10.0 else -10.0
+        if axis == SPINDLE:
+            self._update_amp(axis)
+            return
+        # _update_amp for a joint axis, inlined (the brake capacity does not depend on volts)
+        if self._power and self._enable[axis]:
+            ilim, apv, kt, trans = self._amp_const[axis]
+            amps = apv * self._volts[axis]
+            amps = amps if amps < ilim else ilim
+            amps = amps if amps > -ilim else -ilim
+            self._amp[axis] = amps * kt / trans
+        else:
+            self._amp[axis] = 0.0
 
     def set_amp_enable(self, axis: int, on: bool) -> None:
         """Amplifier enable line; a disabled amplifier gives no current (and sets the brake)."""

@@ -41,12 +41,19 @@ class AccBoard(Board):
         self.dac_faults: list[list[Callable[[int], int]]] = [[], []]
         self.dac_counts = [0, 0]
         self._dac_written = [False, False]
+        # Hot-path shortcuts: the plant's bound sensor/actuator methods.
+        p = plant.plant
+        self._sync = plant.sync
+        self._motor_counts = p.motor_encoder_counts
+        self._set_amp_input = p.set_amp_input
+        self._power_rail = p.power_rail
 
     def read_encoder(self, ch: int) -> int:
         axis = self.axes[ch]
         if axis >= N_JOINTS:  # the spindle channel has no encoder wired: the counter stays 0
             return 0
-        v = self._plant.sync().motor_encoder_counts(axis)
+        self._sync()
+        v = self._motor_counts(axis)
         faults = self.encoder_faults[ch]
         if faults:
             for f in faults:
@@ -57,13 +64,16 @@ class AccBoard(Board):
         top = self._dac_max
         counts = int(counts)
         counts = top if counts > top else (-top if counts < -top else counts)
-        for f in self.dac_faults[ch]:
-            counts = max(-top, min(top, int(f(counts))))
+        faults = self.dac_faults[ch]
+        if faults:
+            for f in faults:
+                counts = max(-top, min(top, int(f(counts))))
         if counts == self.dac_counts[ch] and self._dac_written[ch]:
             return  # the DAC holds its output: rewriting the same code changes nothing
         self.dac_counts[ch] = counts
         self._dac_written[ch] = True
-        self._plant.sync().set_amp_input(self.axes[ch], counts * self._volts_per_count)
+        self._sync()
+        self._set_amp_input(self.axes[ch], counts * self._volts_per_count)
 
     def set_amp_enable(self, ch: int, on: bool) -> None:
         self._plant.sync().set_amp_enable(self.axes[ch], bool(on))
@@ -71,4 +81,4 @@ class AccBoard(Board):
     def power_ok(self) -> bool:
         # The rail changes only when the relay's contacts move (which syncs the plant first),
         # so reading it needs no integration step.
-        return bool(self._plant.plant.power_rail())
+        return self._power_rail()  # a bool already

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import simpy
-from simpy.events import Timeout
+from simpy.core import NORMAL
+from simpy.events import Event
 
 from emulator.can.frame import Frame
 from emulator.clock import Oscillator
@@ -85,6 +86,19 @@ class Board:
         self.halted = False  # CPU stopped (crash fault): no handler runs
         self.tick_hooks: list[Callable[[], None]] = []  # run after each tick (probes)
         self._n = 0
+        # The oscillator's numbers, copied for the per-tick paths (same formulas as
+        # `Oscillator.tick_time` / `local_time`, so the same integers come out).
+        osc = self.osc
+        self._phase = osc.phase_ns
+        self._period = osc.period_ns
+        self._rate = 1.0 + osc.ppm * 1e-6  # None below: a perfect crystal, integer math
+        if osc.ppm == 0.0:
+            self._rate = None
+        # One bare event re-scheduled for every timer tick: cheaper than a Timeout per tick.
+        self._timer_ev = Event(env)
+        self._timer_ev._ok = True
+        self._timer_ev._value = None
+        self._schedule = env.schedule
 
     # -- life cycle --------------------------------------------------------------------------
     def start(self, firmware: Firmware) -> None:
@@ -104,11 +118,16 @@ class Board:
 
     def tick_time(self, n: int) -> int:
         """True time of timer tick n (subclasses add interrupt latency)."""
-        return self.osc.tick_time(n)
+        rate = self._rate
+        if rate is None:
+            return self._phase + n * self._period
+        return self._phase + round(n * self._period * rate)
 
     def _arm(self) -> None:
         delay = self.tick_time(self._n) - self.env._now
-        Timeout(self.env, delay if delay > 0 else 0).callbacks.append(self._fire)
+        ev = self._timer_ev
+        ev.callbacks = [self._fire]
+        self._schedule(ev, NORMAL, delay if delay > 0 else 0)
 
     def _fire(self, _ev: simpy.Event) -> None:
         self._n += 1
@@ -128,7 +147,10 @@ class Board:
 
     # -- BoardHal ----------------------------------------------------------------------------
     def now_ns(self) -> int:
-        return self.osc.local_time(self.env.now)
+        rate = self._rate
+        if rate is None:
+            return self.env._now - self._phase
+        return round((self.env._now - self._phase) / rate)
 
     def can_send(self, can_id: int, data: bytes) -> bool:
         return self.ctrl.send(Frame(can_id, bytes(data)))

@@ -6,6 +6,9 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from simpy.core import NORMAL
+from simpy.events import Event
+
 from emulator.boards.acc import wrap32
 from emulator.boards.base import Board, DpmHalMixin, PlantClock
 from emulator.dpm import DpmPort
@@ -39,23 +42,52 @@ class SafetyBoard(DpmHalMixin, Board):
         self.count_faults: list[Callable[[list[int]], list[int]]] = []
         self.encoder_faults: list[list[Callable[[int], int]]] = [[] for _ in range(5)]
         self._converting: deque[tuple[int, ...]] = deque()  # held samples being converted
+        # Hot-path shortcuts: the plant's force sensor and the scheduler.
+        self._sync = plant.sync
+        self._sensor_volts = plant.plant.force_sensor_volts
+        self._conversion_ns = adc.conversion_ns
+
+    @property
+    def dpm(self) -> DpmPort:
+        return self._dpm
+
+    @dpm.setter
+    def dpm(self, port: DpmPort) -> None:
+        # The port's methods bound directly: they shadow DpmHalMixin's one-line delegations
+        # (1 kHz path).  Re-bound whenever the port is replaced (tests put spies there).
+        self._dpm = port
+        self.dpm_read = port.read
+        self.dpm_write = port.write
+        self.dpm_sem_request = port.sem_request
+        self.dpm_sem_release = port.sem_release
 
     def quantise(self, volts: list[float] | tuple[float, ...]) -> list[int]:
         """Bipolar two's-complement converter with clipping at the rails."""
         full, low, k = self._full, -self._full - 1, self._counts_per_volt
-        return [min(full, max(low, round(v * k))) for v in volts]
+        out = []
+        for v in volts:
+            c = round(v * k)
+            out.append(low if c < low else (full if c > full else c))
+        return out
 
     def on_timer(self) -> None:
-        volts = self._plant.sync().force_sensor_volts()  # held at this A/D clock edge
+        self._sync()
+        volts = self._sensor_volts()  # held at this A/D clock edge
         if self.volt_faults:
             volts = [float(v) for v in volts]
             for f in self.volt_faults:
                 volts = f(volts)
         counts = self.quantise(volts)
-        for f in self.count_faults:
-            counts = f(counts)
+        if self.count_faults:
+            for f in self.count_faults:
+                counts = f(counts)
         self._converting.append(tuple(counts))
-        self.env.timeout(self.adc.conversion_ns).callbacks.append(self._converted)
+        # A bare event, as a Timeout would be scheduled (same instant, priority and order).
+        ev = Event(self.env)
+        ev._ok = True
+        ev._value = None
+        ev.callbacks.append(self._converted)
+        self._schedule(ev, NORMAL, self._conversion_ns)
 
     def _converted(self, _ev: object) -> None:
         counts = self._converting.popleft()
