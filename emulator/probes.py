@@ -54,6 +54,15 @@ class ProbeRecorder:
         t.append(t_ns)
         self._v[name].append(float(value))
 
+    def channel(self, name: str) -> tuple[list[int], list[float]]:
+        """The (times, values) lists of one series, created if new: a high-rate recorder
+        appends to them directly (values as float, as `record` stores them)."""
+        t = self._t.get(name)
+        if t is None:
+            t = self._t[name] = []
+            self._v[name] = []
+        return t, self._v[name]
+
     @property
     def names(self) -> list[str]:
         return sorted(self._t)

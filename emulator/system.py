@@ -152,7 +152,7 @@ def _install_truth_probe(system: System) -> None:
     """Sample the plant's ground truth at ACC1's servo ticks (no extra events, no extra
     plant steps: the plant is already at that instant for the servo)."""
     every = system.cfg.probes.truth_every_ticks
-    rec = system.probes.record
+    probes = system.probes
     env = system.env
     count = [0]
 
@@ -160,13 +160,19 @@ def _install_truth_probe(system: System) -> None:
              "truth.pitch_rad", "truth.force_n", "truth.q0", "truth.q1", "truth.q2",
              "truth.q3", "truth.q4", "truth.power")
     plant = system.plant_clock
+    chans: list = []  # (times.append, values.append) per name, from the first sample on
 
     def sample() -> None:
         count[0] += 1
         if count[0] % every:
             return
+        if not chans:
+            for name in names:
+                ts, vs = probes.channel(name)
+                chans.append((ts.append, vs.append))
         t = env._now
-        for name, value in zip(names, plant.sync().probe(), strict=True):
-            rec(name, t, value)
+        for (t_append, v_append), value in zip(chans, plant.sync().probe(), strict=True):
+            t_append(t)
+            v_append(float(value))
 
     system.accs[0].tick_hooks.append(sample)

@@ -199,6 +199,7 @@ class AccFirmware:
         self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
         self._dac_per_volt = ((1 << (cfg.dac_bits - 1)) - 1) / cfg.dac_volts
         self._dac_max = (1 << (cfg.dac_bits - 1)) - 1
+        self._dac_lim = cfg.dac_volts
         self._sp_id = cm.RPDO_BASE[0] + cfg.node_id
         self._ctl_id = cm.RPDO_BASE[1] + cfg.node_id
         self._sp_codec = cm.message(f"{self.name}_SETPOINT").codec
@@ -253,8 +254,8 @@ class AccFirmware:
         nmt = self.nmt
         operational = nmt.state == _OPERATIONAL
         tick_s = self._tick_s
-        ref_at = self._ref
-        lim = self.cfg.dac_volts
+        extrap = self._extrap_ns
+        lim = self._dac_lim
         dac_per_volt = self._dac_per_volt
         i = 0
         for c in self.ch:
@@ -277,7 +278,14 @@ class AccFirmware:
                 self._dac(i, c, c.rpm_cmd * c.inv_tpv)
                 i += 1
                 continue
-            ref, vref = ref_at(c, now)
+            # _ref(c, now), inlined
+            t_hold = c.t_end + extrap
+            if now <= t_hold:
+                vref = c.v
+                ref = c.p0 + vref * (now - c.t0) * 1e-9
+            else:
+                ref = c.p0 + c.v * (t_hold - c.t0) * 1e-9
+                vref = 0.0
             pos = c.pos
             e = ref - pos
             vel = c.vel
@@ -309,7 +317,8 @@ class AccFirmware:
                     c.dac = counts
                     hal.write_dac(i, counts)
             i += 1
-        nmt.tick(now)
+        if now >= nmt.next_heartbeat_ns:  # nmt.tick(now) has nothing to do before that
+            nmt.tick(now)
 
     def on_frame(self, can_id: int, data: bytes) -> None:
         if can_id == cm.SYNC_ID:

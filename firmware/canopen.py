@@ -49,7 +49,8 @@ class NmtSlave:
         self.heartbeat_period_ns = heartbeat_period_ns
         self.on_reset_node = on_reset_node
         self.state = cm.STATE_BOOTUP
-        self._next_hb_ns = 0
+        # Time of the next heartbeat; callers on a hot path may skip `tick()` before it.
+        self.next_heartbeat_ns = 0
 
     @property
     def operational(self) -> bool:
@@ -66,7 +67,7 @@ class NmtSlave:
         self.state = cm.STATE_BOOTUP
         self.hal.can_send(cm.HEARTBEAT_BASE + self.node_id, heartbeat_frame(cm.STATE_BOOTUP))
         self.state = cm.STATE_PREOPERATIONAL
-        self._next_hb_ns = self.hal.now_ns() + self.heartbeat_period_ns
+        self.next_heartbeat_ns = self.hal.now_ns() + self.heartbeat_period_ns
 
     def enter(self, state: int) -> None:
         """Local state change (the NMT master uses it to put itself operational)."""
@@ -79,12 +80,12 @@ class NmtSlave:
             return
         if now is None:
             now = self.hal.now_ns()
-        if now >= self._next_hb_ns:
+        if now >= self.next_heartbeat_ns:
             self.hal.can_send(cm.HEARTBEAT_BASE + self.node_id, heartbeat_frame(self.state))
             # Keep the nominal grid (no drift from tick granularity) unless far behind.
-            self._next_hb_ns += self.heartbeat_period_ns
-            if self._next_hb_ns <= now:
-                self._next_hb_ns = now + self.heartbeat_period_ns
+            self.next_heartbeat_ns += self.heartbeat_period_ns
+            if self.next_heartbeat_ns <= now:
+                self.next_heartbeat_ns = now + self.heartbeat_period_ns
 
     def handle_frame(self, can_id: int, data: bytes) -> bool:
         """Consume an NMT frame addressed to this node (or all); True if it was one."""

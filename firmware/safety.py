@@ -273,7 +273,8 @@ class SafetyFirmware:
                                          self.samples & 0xFFFF])
         else:  # status and stop threshold already hold these values
             hal.dpm_write(SP_HEARTBEAT, [self.samples & 0xFFFF])
-        self.nmt.tick(now)
+        if now >= self.nmt.next_heartbeat_ns:  # nmt.tick(now) has nothing to do before that
+            self.nmt.tick(now)
 
     def on_frame(self, can_id: int, data: bytes) -> None:
         if can_id == cm.SYNC_ID:

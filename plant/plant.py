@@ -403,21 +403,32 @@ class Plant:
         """
         if self._stale:
             self._geom()
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rs()
-        mt = self._tool.mass_kg
+        g = self._g
+        sf, cf, sp, cp = g[5], g[6], g[7], g[8]
+        if self._mount_identity:
+            # _rs() = R = kinematics.flange_rotation(phi, pitch), from the cached trig
+            r00, r01, r02 = cf * cp, sf, -cf * sp
+            r10, r11, r12 = sf * cp, -cf, -sf * sp
+            r20, r21, r22 = -sp, 0.0, -cp
+        else:
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rs()
+        tool = self._tool
+        mt = tool.mass_kg
         fx, fy, fz = self._ftot
         wg = -mt * self.cfg.gravity_mps2
         so = self.cfg.geometry.sensor_offset_m
         w = self._w
         # sensor origin: W + R (0, 0, so); the sensor z axis is the flange z axis
-        g = self._g
-        sf, cf, sp, cp = g[5], g[6], g[7], g[8]
         sx = w[0] - cf * sp * so
         sy = w[1] - sf * sp * so
         sz = w[2] - cp * so
         px, py, pz = self._tip
         lx, ly, lz = px - sx, py - sy, pz - sz
-        cx, cy, cz = self._com_lever(so)
+        # _com_lever(so), inlined (its z component is not needed: gravity is along z)
+        c0, c1, c2 = tool.com_m
+        c2 -= so
+        cx = cf * cp * c0 + sf * c1 - cf * sp * c2
+        cy = sf * cp * c0 - cf * c1 - sf * sp * c2
         mx = ly * fz - lz * fy + cy * wg
         my = lz * fx - lx * fz - cx * wg
         mz = lx * fy - ly * fx
@@ -461,17 +472,21 @@ class Plant:
         g0, g1, g2, g3, g4, g5 = self._s_gain_t
         o0, o1, o2, o3, o4, o5 = self._s_off_t
         s0, s1, s2, s3, s4, s5 = self._s_noise_t
-        out = [w0 * g0 + o0 + nz[i] * s0, w1 * g1 + o1 + nz[i + 1] * s1,
-               w2 * g2 + o2 + nz[i + 2] * s2, w3 * g3 + o3 + nz[i + 3] * s3,
-               w4 * g4 + o4 + nz[i + 4] * s4, w5 * g5 + o5 + nz[i + 5] * s5]
+        x0 = w0 * g0 + o0 + nz[i] * s0
+        x1 = w1 * g1 + o1 + nz[i + 1] * s1
+        x2 = w2 * g2 + o2 + nz[i + 2] * s2
+        x3 = w3 * g3 + o3 + nz[i + 3] * s3
+        x4 = w4 * g4 + o4 + nz[i + 4] * s4
+        x5 = w5 * g5 + o5 + nz[i + 5] * s5
         sat = self._s_sat
-        for k in range(6):
-            x = out[k]
-            if x > sat:
-                out[k] = sat
-            elif x < -sat:
-                out[k] = -sat
-        return tuple(out)
+        nsat = -sat
+        # clipped at saturation (unrolled: 1 kHz path)
+        return (sat if x0 > sat else (nsat if x0 < nsat else x0),
+                sat if x1 > sat else (nsat if x1 < nsat else x1),
+                sat if x2 > sat else (nsat if x2 < nsat else x2),
+                sat if x3 > sat else (nsat if x3 < nsat else x3),
+                sat if x4 > sat else (nsat if x4 < nsat else x4),
+                sat if x5 > sat else (nsat if x5 < nsat else x5))
 
     def spindle_rpm(self) -> float:
         """Spindle speed (for the spindle amplifier's tachometer output)."""

@@ -46,7 +46,13 @@ class AccBoard(Board):
         self._sync = plant.sync
         self._motor_counts = p.motor_encoder_counts
         self._set_amp_input = p.set_amp_input
-        self._power_rail = p.power_rail
+        # The rail changes only when the relay's contacts move (which syncs the plant first),
+        # so reading it needs no integration step: power_ok() is the plant's power_rail().
+        self.power_ok = p.power_rail
+
+    def start(self, firmware) -> None:
+        super().start(firmware)
+        self.on_timer = firmware.on_tick  # the servo interrupt, without Board.on_timer's hop
 
     def read_encoder(self, ch: int) -> int:
         axis = self.axes[ch]
@@ -78,7 +84,5 @@ class AccBoard(Board):
     def set_amp_enable(self, ch: int, on: bool) -> None:
         self._plant.sync().set_amp_enable(self.axes[ch], bool(on))
 
-    def power_ok(self) -> bool:
-        # The rail changes only when the relay's contacts move (which syncs the plant first),
-        # so reading it needs no integration step.
-        return self._power_rail()  # a bool already
+    def power_ok(self) -> bool:  # replaced per instance by the plant's power_rail (above)
+        return bool(self._plant.plant.power_rail())
