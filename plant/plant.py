@@ -447,15 +447,6 @@ class Plant:
         return tuple(tuple(r[i][0] * rm[0][j] + r[i][1] * rm[1][j] + r[i][2] * rm[2][j]
                            for j in range(3)) for i in range(3))
 
-    def _com_lever(self, so: float) -> tuple[float, float, float]:
-        """Tool centre of mass relative to the sensor origin, base frame."""
-        g = self._g
-        sf, cf, sp, cp = g[5], g[6], g[7], g[8]
-        c0, c1, c2 = self._tool.com_m
-        c2 -= so
-        return (cf * cp * c0 + sf * c1 - cf * sp * c2, sf * cp * c0 - cf * c1 - sf * sp * c2,
-                -sp * c0 - cp * c2)
-
     def force_sensor_volts(self) -> tuple[float, ...]:
         """The six analog outputs: gain * load + offset + noise, clipped at saturation.
 

@@ -11,12 +11,12 @@ covers SOF..CRC: after five equal bits the complement is inserted, and the inser
 toward the next run (so ``00000 1111`` becomes ``00000 1 1111 0``).
 
 The length functions are cached because the bus asks for them once per frame; the uncached
-path works on Python ints and run lengths rather than bit by bit, so a cache miss stays cheap.
+path works on Python ints and byte-wide tables (CRC, stuffing) rather than bit by bit, so a
+cache miss stays cheap.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -118,29 +118,60 @@ def unstuffed_bits(can_id: int, extended: bool, rtr: bool, dlc: int,
     return v, n + 15
 
 
-_LONG_RUNS = re.compile(r"0{4,}|1{4,}")
+# Bit stuffing as a finite-state machine over the unstuffed stream.  State 0: no bit yet;
+# state 1 + 4 * b + (k - 1): the last k (1..4) wire bits equal b.  After five equal bits the
+# complement is inserted and counts as the first bit of the next run (state of 1 - b, k = 1).
+def _stuff_bit(state: int, b: int) -> tuple[int, int]:
+    """One input bit: (next state, stuff bits inserted after it)."""
+    if state:
+        prev, k = (state - 1) >> 2, ((state - 1) & 3) + 1
+        if b == prev:
+            if k == 4:
+                return 1 + 4 * (1 - b), 1  # the fifth equal bit: stuff its complement
+            return state + 1, 0
+    return 1 + 4 * b, 0
+
+
+def _stuff_tables() -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Per (state, byte): next state * 16 + stuff bits; and the same per (state, bit)."""
+    by_byte = []
+    by_bit = []
+    for state in range(9):
+        for byte in range(256):
+            st, n = state, 0
+            for k in range(7, -1, -1):
+                st, d = _stuff_bit(st, (byte >> k) & 1)
+                n += d
+            by_byte.append(st * 16 + n)
+        for b in (0, 1):
+            st, d = _stuff_bit(state, b)
+            by_bit.append(st * 16 + d)
+    return tuple(by_byte), tuple(by_bit)
+
+
+_STUFF_BYTE, _STUFF_BIT = _stuff_tables()
 
 
 def count_stuff_bits(value: int, nbits: int) -> int:
     """Stuff bits the transmitter inserts into the ``nbits``-bit stream ``value``.
 
-    Works on runs of equal bits: a run of L bits whose value matches a stuff bit just inserted
-    starts with a count of 1, so its first stuff bit comes after 5 - carry bits, then every 5.
-    Only runs of 4 or more bits can ever be stuffed (4 only right after a stuff bit that ended
-    the previous run), so just those are visited: a handful per frame instead of every run.
+    After five equal bits the complement is inserted, and the inserted bit counts toward the
+    next run (so ``00000 1111`` becomes ``00000 1 1111 0``); a fifth equal bit at the very end
+    of the stream is stuffed too.  Table-driven: the leading ``nbits % 8`` bits one at a time,
+    then whole bytes (`_stuff_tables`).
     """
-    stuff = 0
-    carry_at = -1  # bit position where a run would start with the previous stuff bit as carry
-    for m in _LONG_RUNS.finditer(format(value, f"0{nbits}b")):
-        start, end = m.span()
-        first = 4 if start == carry_at else 5
-        length = end - start
-        if length >= first:
-            extra = length - first
-            stuff += 1 + extra // 5
-            # A stuff bit right at the end of the run is the complement, i.e. the next run's
-            # value: it counts as the first bit of that run.
-            carry_at = end if extra % 5 == 0 else -1
+    st = stuff = 0
+    lead = nbits % 8
+    by_bit = _STUFF_BIT
+    for i in range(nbits - 1, nbits - 1 - lead, -1):
+        e = by_bit[2 * st + ((value >> i) & 1)]
+        st = e >> 4
+        stuff += e & 15
+    by_byte = _STUFF_BYTE
+    for shift in range(nbits - lead - 8, -1, -8):
+        e = by_byte[(st << 8) | ((value >> shift) & 0xFF)]
+        st = e >> 4
+        stuff += e & 15
     return stuff
 
 
