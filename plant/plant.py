@@ -376,6 +376,11 @@ class Plant:
                 raise ValueError(f"advance_to({t_ns}) is before the plant time {self._t_ns}")
             return
         dt = dt_ns * 1e-9
+        if dt <= self._max_step_s:
+            # n below would be 1 (dt / max_step_s is in [5e-7, 1] for dt >= 1 ns)
+            self._step(dt)
+            self._t_ns = t_ns
+            return
         n = math.ceil(dt / self._max_step_s - 1e-9)
         if n == 1:
             self._step(dt / n)

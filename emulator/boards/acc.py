@@ -43,7 +43,6 @@ class AccBoard(Board):
         self._dac_written = [False, False]
         # Hot-path shortcuts: the plant's bound sensor/actuator methods.
         p = plant.plant
-        self._sync = plant.sync
         self._motor_counts = p.motor_encoder_counts
         self._set_amp_input = p.set_amp_input
         # The rail changes only when the relay's contacts move (which syncs the plant first),
@@ -58,7 +57,9 @@ class AccBoard(Board):
         axis = self.axes[ch]
         if axis >= N_JOINTS:  # the spindle channel has no encoder wired: the counter stays 0
             return 0
-        self._sync()
+        pc = self._plant
+        if pc._t != self.env._now:  # PlantClock.sync() only when the plant is behind
+            pc.sync()
         v = self._motor_counts(axis)
         faults = self.encoder_faults[ch]
         if faults:
@@ -78,7 +79,9 @@ class AccBoard(Board):
             return  # the DAC holds its output: rewriting the same code changes nothing
         self.dac_counts[ch] = counts
         self._dac_written[ch] = True
-        self._sync()
+        pc = self._plant
+        if pc._t != self.env._now:
+            pc.sync()
         self._set_amp_input(self.axes[ch], counts * self._volts_per_count)
 
     def set_amp_enable(self, ch: int, on: bool) -> None:

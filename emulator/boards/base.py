@@ -45,6 +45,8 @@ class PlantClock:
         self._t = -1
 
     def sync(self) -> Any:
+        # Board models on the hottest paths test `self._t != env._now` themselves first and
+        # call sync() only when the plant is behind.
         now = self.env._now  # the property costs a call on the hottest path of the emulator
         if now != self._t:
             self.plant.advance_to(now)
@@ -99,6 +101,7 @@ class Board:
         self._timer_ev._ok = True
         self._timer_ev._value = None
         self._schedule = env.schedule
+        self._plain_ticks = type(self).tick_time is Board.tick_time  # no latency model
 
     # -- life cycle --------------------------------------------------------------------------
     def start(self, firmware: Firmware) -> None:
@@ -135,7 +138,17 @@ class Board:
             self.on_timer()
             for hook in self.tick_hooks:
                 hook()
-        self._arm()
+        if self._plain_ticks:
+            # _arm() with the base tick_time(), inlined: this runs for every tick of 4 boards
+            n = self._n
+            rate = self._rate
+            t = self._phase + (n * self._period if rate is None else round(n * self._period * rate))
+            delay = t - self.env._now
+            ev = self._timer_ev
+            ev.callbacks = [self._fire]
+            self._schedule(ev, NORMAL, delay if delay > 0 else 0)
+        else:
+            self._arm()
 
     def on_timer(self) -> None:
         """The timer interrupt: by default the firmware's tick handler."""

@@ -132,24 +132,24 @@ def _stuff_bit(state: int, b: int) -> tuple[int, int]:
     return 1 + 4 * b, 0
 
 
-def _stuff_tables() -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """Per (state, byte): next state * 16 + stuff bits; and the same per (state, bit)."""
-    by_byte = []
-    by_bit = []
+def _stuff_table(width: int) -> tuple[int, ...]:
+    """Per (state, `width` bits): next state * 16 + stuff bits, at index state << width | bits."""
+    out = []
     for state in range(9):
-        for byte in range(256):
+        for bits in range(1 << width):
             st, n = state, 0
-            for k in range(7, -1, -1):
-                st, d = _stuff_bit(st, (byte >> k) & 1)
+            for k in range(width - 1, -1, -1):
+                st, d = _stuff_bit(st, (bits >> k) & 1)
                 n += d
-            by_byte.append(st * 16 + n)
-        for b in (0, 1):
-            st, d = _stuff_bit(state, b)
-            by_bit.append(st * 16 + d)
-    return tuple(by_byte), tuple(by_bit)
+            out.append(st * 16 + n)
+    for _ in range(9, 16):  # unused states: pad so that index = state << width | bits
+        out.extend([0] * (1 << width))
+    return tuple(out)
 
 
-_STUFF_BYTE, _STUFF_BIT = _stuff_tables()
+_STUFF_BYTE = _stuff_table(8)
+_STUFF_BIT = _stuff_table(1)
+_STUFF_7 = _stuff_table(7)  # the top 7 of the 15 CRC bits
 
 
 def count_stuff_bits(value: int, nbits: int) -> int:
@@ -164,7 +164,7 @@ def count_stuff_bits(value: int, nbits: int) -> int:
     lead = nbits % 8
     by_bit = _STUFF_BIT
     for i in range(nbits - 1, nbits - 1 - lead, -1):
-        e = by_bit[2 * st + ((value >> i) & 1)]
+        e = by_bit[(st << 1) | ((value >> i) & 1)]
         st = e >> 4
         stuff += e & 15
     by_byte = _STUFF_BYTE
@@ -175,10 +175,41 @@ def count_stuff_bits(value: int, nbits: int) -> int:
     return stuff
 
 
+@lru_cache(maxsize=1 << 12)
+def _header_state(can_id: int, extended: bool, rtr: bool, dlc: int) -> tuple[int, int, int, int]:
+    """CRC register, stuffing state, stuff bits so far and bit count after SOF..DLC."""
+    value, n = unstuffed_bits(can_id, extended, rtr, dlc, b"")
+    value >>= 15  # drop the CRC: only the header bits
+    n -= 15
+    crc = 0
+    st = stuff = 0
+    for i in range(n - 1, -1, -1):
+        b = (value >> i) & 1
+        fb = b ^ (crc >> 14)
+        crc = ((crc << 1) & 0x7FFF) ^ (CRC15_POLY if fb else 0)
+        e = _STUFF_BIT[(st << 1) | b]
+        st = e >> 4
+        stuff += e & 15
+    return crc, st, stuff, n
+
+
 @lru_cache(maxsize=1 << 16)
 def _stuffed_len(can_id: int, extended: bool, rtr: bool, dlc: int, data: bytes) -> int:
-    value, n = unstuffed_bits(can_id, extended, rtr, dlc, data)
-    return n + count_stuff_bits(value, n)
+    # Same result as  value, n = unstuffed_bits(...); n + count_stuff_bits(value, n),  but the
+    # CRC and the stuffing state machine run together over the data bytes, from the cached
+    # state after the header, and then over the 15 CRC bits.
+    crc, st, stuff, n = _header_state(can_id, extended, rtr, dlc)
+    if not rtr and data:
+        crc_t, by_byte = _CRC_TABLE, _STUFF_BYTE
+        for byte in data:
+            crc = ((crc << 8) & 0x7FFF) ^ crc_t[((crc >> 7) ^ byte) & 0xFF]
+            e = by_byte[(st << 8) | byte]
+            st = e >> 4
+            stuff += e & 15
+        n += 8 * len(data)
+    e = _STUFF_7[(st << 7) | (crc >> 8)]
+    stuff += (e & 15) + (_STUFF_BYTE[((e >> 4) << 8) | (crc & 0xFF)] & 15)
+    return n + 15 + stuff
 
 
 def stuffed_len(frame: Frame) -> int:
