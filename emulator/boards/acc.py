@@ -43,6 +43,7 @@ class AccBoard(Board):
         self._dac_written = [False, False]
         # Hot-path shortcuts: the plant's bound sensor/actuator methods.
         p = plant.plant
+        self._advance_to = p.advance_to
         self._motor_counts = p.motor_encoder_counts
         self._set_amp_input = p.set_amp_input
         # The rail changes only when the relay's contacts move (which syncs the plant first),
@@ -58,8 +59,10 @@ class AccBoard(Board):
         if axis >= N_JOINTS:  # the spindle channel has no encoder wired: the counter stays 0
             return 0
         pc = self._plant
-        if pc._t != self.env._now:  # PlantClock.sync() only when the plant is behind
-            pc.sync()
+        now = self.env._now
+        if pc._t != now:  # PlantClock.sync(), inlined: the plant is behind
+            self._advance_to(now)
+            pc._t = now
         v = self._motor_counts(axis)
         faults = self.encoder_faults[ch]
         if faults:
@@ -80,8 +83,10 @@ class AccBoard(Board):
         self.dac_counts[ch] = counts
         self._dac_written[ch] = True
         pc = self._plant
-        if pc._t != self.env._now:
-            pc.sync()
+        now = self.env._now
+        if pc._t != now:  # PlantClock.sync(), inlined
+            self._advance_to(now)
+            pc._t = now
         self._set_amp_input(self.axes[ch], counts * self._volts_per_count)
 
     def set_amp_enable(self, ch: int, on: bool) -> None:

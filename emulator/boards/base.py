@@ -45,8 +45,7 @@ class PlantClock:
         self._t = -1
 
     def sync(self) -> Any:
-        # Board models on the hottest paths test `self._t != env._now` themselves first and
-        # call sync() only when the plant is behind.
+        # The ACC's encoder and DAC paths repeat these four lines inline (hottest path).
         now = self.env._now  # the property costs a call on the hottest path of the emulator
         if now != self._t:
             self.plant.advance_to(now)

@@ -89,10 +89,14 @@ class SafetyBoard(DpmHalMixin, Board):
         ev.callbacks.append(self._converted)
         self._schedule(ev, NORMAL, self._conversion_ns)
 
+    def start(self, firmware) -> None:
+        super().start(firmware)
+        self._on_sample = firmware.on_sample
+
     def _converted(self, _ev: object) -> None:
         counts = self._converting.popleft()
         if not self.halted:
-            self.firmware.on_sample(counts)
+            self._on_sample(counts)
 
     # -- SafetyHal ---------------------------------------------------------------------------
     def read_redundant_encoder(self, axis: int) -> int:

@@ -84,7 +84,9 @@ class CanController:
 
     def send(self, frame: Frame) -> bool:
         """Queue a frame for transmission.  False if the queue is full or the node is bus-off."""
-        if self.state is BUS_OFF or self.pending + self._delayed >= self.tx_queue_len:
+        # self.pending, inlined (every frame of every board passes here)
+        if (self.state is BUS_OFF or len(self._q) + (self._inflight is not None) + self._delayed
+                >= self.tx_queue_len):
             return False
         bus = self.bus
         if bus._queue_hooks:
