@@ -275,7 +275,14 @@ class AccFirmware:
                 i += 1
                 continue
             if c.is_rpm:
-                self._dac(i, c, c.rpm_cmd * c.inv_tpv)
+                # self._dac(i, c, c.rpm_cmd * c.inv_tpv), inlined
+                volts = c.rpm_cmd * c.inv_tpv
+                volts = lim if volts > lim else (-lim if volts < -lim else volts)
+                c.volts = volts
+                counts = round(volts * dac_per_volt)
+                if counts != c.dac:
+                    c.dac = counts
+                    hal.write_dac(i, counts)
                 i += 1
                 continue
             # _ref(c, now), inlined
