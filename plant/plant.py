@@ -651,8 +651,17 @@ class Plant:
         # times lever arms (la0: base axis to tool, la1: elbow to tool, lt: wrist to tool),
         # so the trigonometry is not even needed to know that.
         f0, f1, f2, f3, f4, cl, la0, la1, lt, ver = self._free
-        if (la0 * abs(q0 - f0) + la1 * abs(q1 - f1) + abs(q2 - f2)
-                + lt * (abs(q3 - f3) + abs(q4 - f4)) < cl and ver == self.env.version):
+        # |q_i - f_i| as conditional expressions: cheaper than 5 abs() calls, and only the
+        # comparison's outcome is used (a -0.0 or the sign of a NaN cannot change it).
+        dq0 = q0 - f0
+        dq1 = q1 - f1
+        dq2 = q2 - f2
+        dq3 = q3 - f3
+        dq4 = q4 - f4
+        if (la0 * (dq0 if dq0 >= 0.0 else -dq0) + la1 * (dq1 if dq1 >= 0.0 else -dq1)
+                + (dq2 if dq2 >= 0.0 else -dq2)
+                + lt * ((dq3 if dq3 >= 0.0 else -dq3) + (dq4 if dq4 >= 0.0 else -dq4)) < cl
+                and ver == self.env.version):
             active = False
         else:
             # --- kinematics of the current state (the same formulas as _geom)
