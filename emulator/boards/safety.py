@@ -14,6 +14,8 @@ from emulator.boards.base import Board, DpmHalMixin, PlantClock
 from emulator.dpm import DpmPort
 from emulator.relay import MotorPowerRelay
 
+_new_event = object.__new__
+
 
 @dataclass(frozen=True)
 class AdcConfig:
@@ -77,16 +79,31 @@ class SafetyBoard(DpmHalMixin, Board):
             volts = [float(v) for v in volts]
             for f in self.volt_faults:
                 volts = f(volts)
-        counts = self.quantise(volts)
         if self.count_faults:
+            counts = self.quantise(volts)
             for f in self.count_faults:
                 counts = f(counts)
-        self._converting.append(tuple(counts))
-        # A bare event, as a Timeout would be scheduled (same instant, priority and order).
-        ev = Event(self.env)
+            counts = tuple(counts)
+        else:
+            # quantise(volts), unrolled for the six channels (1 kHz path)
+            full, low, k = self._full, -self._full - 1, self._counts_per_volt
+            v0, v1, v2, v3, v4, v5 = volts
+            c0, c1, c2 = round(v0 * k), round(v1 * k), round(v2 * k)
+            c3, c4, c5 = round(v3 * k), round(v4 * k), round(v5 * k)
+            counts = (low if c0 < low else (full if c0 > full else c0),
+                      low if c1 < low else (full if c1 > full else c1),
+                      low if c2 < low else (full if c2 > full else c2),
+                      low if c3 < low else (full if c3 > full else c3),
+                      low if c4 < low else (full if c4 > full else c4),
+                      low if c5 < low else (full if c5 > full else c5))
+        self._converting.append(counts)
+        # A bare event, as a Timeout would be scheduled (same instant, priority and order),
+        # with the attributes Event.__init__ and triggering would set.
+        ev = _new_event(Event)
+        ev.env = self.env
+        ev.callbacks = [self._converted]
         ev._ok = True
         ev._value = None
-        ev.callbacks.append(self._converted)
         self._schedule(ev, NORMAL, self._conversion_ns)
 
     def start(self, firmware) -> None:
