@@ -207,7 +207,7 @@ def _install_truth_probe(system: System) -> None:
     every = system.cfg.probes.truth_every_ticks
     probes = system.probes
     env = system.env
-    count = [0]
+    count = 0
 
     names = ("truth.tip_x_m", "truth.tip_y_m", "truth.tip_z_m", "truth.yaw_rad",
              "truth.pitch_rad", "truth.force_n", "truth.q0", "truth.q1", "truth.q2",
@@ -216,8 +216,9 @@ def _install_truth_probe(system: System) -> None:
     chans: list = []  # (times.append, values.append) per name, from the first sample on
 
     def sample() -> None:
-        count[0] += 1
-        if count[0] % every:
+        nonlocal count
+        count += 1
+        if count % every:
             return
         if not chans:
             for name in names:

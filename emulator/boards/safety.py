@@ -47,6 +47,9 @@ class SafetyBoard(DpmHalMixin, Board):
         # Hot-path shortcuts: the plant's force sensor and the scheduler.
         self._sync = plant.sync
         self._sensor_volts = plant.plant.force_sensor_volts
+        # The rail is discrete (the relay syncs the plant when its contacts move): no
+        # integration step needed, so power_sensed() is the plant's power_rail() (a bool).
+        self.power_sensed = plant.plant.power_rail
         self._conversion_ns = adc.conversion_ns
 
     @property
@@ -125,7 +128,7 @@ class SafetyBoard(DpmHalMixin, Board):
     def set_relay_permit(self, on: bool) -> None:
         self.relay.set_permit(bool(on))
 
-    def power_sensed(self) -> bool:
+    def power_sensed(self) -> bool:  # replaced per instance by the plant's power_rail (above)
         return bool(self._plant.plant.power_rail())  # discrete: no integration step needed
 
 
