@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 NS_PER_S = 1_000_000_000
 DEFAULT_EPOCH_NS = 1_767_225_600 * NS_PER_S  # 2026-01-01T00:00:00Z
@@ -30,15 +30,23 @@ class Oscillator:
     period_ns: int
     ppm: float = 0.0
     phase_ns: int = 0
+    # 1 + ppm*1e-6, or None for a perfect crystal (then integer arithmetic throughout);
+    # derived once because every board calls tick_time and local_time on every tick.
+    _rate: float | None = field(init=False, repr=False, compare=False, default=None)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_rate", None if self.ppm == 0.0 else 1.0 + self.ppm * 1e-6)
 
     def tick_time(self, n: int) -> int:
         """True (simulation) time of the board's tick n."""
-        if self.ppm == 0.0:
+        rate = self._rate
+        if rate is None:
             return self.phase_ns + n * self.period_ns
-        return self.phase_ns + round(n * self.period_ns * (1.0 + self.ppm * 1e-6))
+        return self.phase_ns + round(n * self.period_ns * rate)
 
     def local_time(self, t_ns: int) -> int:
         """What the board's own clock reads at true time t (its counter times nominal period)."""
-        if self.ppm == 0.0:
+        rate = self._rate
+        if rate is None:
             return t_ns - self.phase_ns
-        return round((t_ns - self.phase_ns) / (1.0 + self.ppm * 1e-6))
+        return round((t_ns - self.phase_ns) / rate)

@@ -7,13 +7,9 @@ and seed give the same event schedule and the same trace bytes.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from heapq import heappop
-from typing import Any
 
 import numpy as np
 import simpy
-from simpy.core import URGENT, EmptySchedule, EventPriority, StopSimulation
-from simpy.events import Event
 
 from emulator.boards.acc import AccBoard
 from emulator.boards.base import PlantClock
@@ -37,55 +33,6 @@ AXIS_INDEX = {"theta1": 0, "theta2": 1, "z": 2, "roll": 3, "pitch": 4, "spindle"
 
 # Order in which the run's seed is split; append only, so old seeds keep their streams.
 STREAMS = ("plant", "pc_rt", "faults", "scenario")
-
-
-class Environment(simpy.Environment):
-    """`simpy.Environment` whose `run()` loop has `step()` inlined: the same events in the same
-    order with the same semantics (copied from SimPy 4.1), one Python call less per event."""
-
-    def run(self, until: Any = None) -> Any:
-        if until is not None:
-            if not isinstance(until, Event):
-                at = until if isinstance(until, int) else float(until)
-                if at <= self._now:
-                    raise ValueError(
-                        f"until ({at}) must be greater than the current simulation time")
-                until = Event(self)
-                until._ok = True
-                until._value = None
-                self.schedule(until, URGENT, at - self._now)
-            elif until.callbacks is None:
-                return until.value
-            until.callbacks.append(StopSimulation.callback)
-        queue = self._queue
-        try:
-            while True:
-                # --- Environment.step()
-                try:
-                    self._now, _, _, event = heappop(queue)
-                except IndexError:
-                    raise EmptySchedule from None
-                callbacks, event.callbacks = event.callbacks, None
-                try:
-                    for callback in callbacks:
-                        callback(event)
-                except StopSimulation:
-                    event.callbacks = callbacks[callbacks.index(callback) + 1:]
-                    self.schedule(event, EventPriority(-1))
-                    raise
-                if not event._ok and not hasattr(event, "_defused"):
-                    exc = type(event._value)(*event._value.args)
-                    exc.__cause__ = event._value
-                    raise exc
-                # ---
-        except StopSimulation as exc:
-            return exc.args[0]
-        except EmptySchedule:
-            if until is not None:
-                assert not until.triggered
-                raise RuntimeError(f'No scheduled events left but "until" event was not '
-                                   f"triggered: {until}") from None
-        return None
 
 
 @dataclass
@@ -167,7 +114,7 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
     seq = np.random.SeedSequence(seed)
     children = seq.spawn(len(STREAMS))
     rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, children, strict=True)}
-    env = Environment()
+    env = simpy.Environment()
     events = EventLog()
     probes = ProbeRecorder()
     bus = CanBus(env, bitrate=cfg.bus.bitrate, epoch_ns=cfg.bus.epoch_ns, name=cfg.bus.name)

@@ -254,7 +254,7 @@ class AccFirmware:
         nmt = self.nmt
         operational = nmt.state == _OPERATIONAL
         tick_s = self._tick_s
-        extrap = self._extrap_ns
+        ref_at = self._ref
         lim = self._dac_lim
         dac_per_volt = self._dac_per_volt
         i = 0
@@ -275,24 +275,10 @@ class AccFirmware:
                 i += 1
                 continue
             if c.is_rpm:
-                # self._dac(i, c, c.rpm_cmd * c.inv_tpv), inlined
-                volts = c.rpm_cmd * c.inv_tpv
-                volts = lim if volts > lim else (-lim if volts < -lim else volts)
-                c.volts = volts
-                counts = round(volts * dac_per_volt)
-                if counts != c.dac:
-                    c.dac = counts
-                    hal.write_dac(i, counts)
+                self._dac(i, c, c.rpm_cmd * c.inv_tpv)
                 i += 1
                 continue
-            # _ref(c, now), inlined
-            t_hold = c.t_end + extrap
-            if now <= t_hold:
-                vref = c.v
-                ref = c.p0 + vref * (now - c.t0) * 1e-9
-            else:
-                ref = c.p0 + c.v * (t_hold - c.t0) * 1e-9
-                vref = 0.0
+            ref, vref = ref_at(c, now)
             pos = c.pos
             e = ref - pos
             vel = c.vel

@@ -87,20 +87,11 @@ class Board:
         self.halted = False  # CPU stopped (crash fault): no handler runs
         self.tick_hooks: list[Callable[[], None]] = []  # run after each tick (probes)
         self._n = 0
-        # The oscillator's numbers, copied for the per-tick paths (same formulas as
-        # `Oscillator.tick_time` / `local_time`, so the same integers come out).
-        osc = self.osc
-        self._phase = osc.phase_ns
-        self._period = osc.period_ns
-        self._rate = 1.0 + osc.ppm * 1e-6  # None below: a perfect crystal, integer math
-        if osc.ppm == 0.0:
-            self._rate = None
         # One bare event re-scheduled for every timer tick: cheaper than a Timeout per tick.
         self._timer_ev = Event(env)
         self._timer_ev._ok = True
         self._timer_ev._value = None
         self._schedule = env.schedule
-        self._plain_ticks = type(self).tick_time is Board.tick_time  # no latency model
 
     # -- life cycle --------------------------------------------------------------------------
     def start(self, firmware: Firmware) -> None:
@@ -120,10 +111,7 @@ class Board:
 
     def tick_time(self, n: int) -> int:
         """True time of timer tick n (subclasses add interrupt latency)."""
-        rate = self._rate
-        if rate is None:
-            return self._phase + n * self._period
-        return self._phase + round(n * self._period * rate)
+        return self.osc.tick_time(n)
 
     def _arm(self) -> None:
         delay = self.tick_time(self._n) - self.env._now
@@ -137,17 +125,7 @@ class Board:
             self.on_timer()
             for hook in self.tick_hooks:
                 hook()
-        if self._plain_ticks:
-            # _arm() with the base tick_time(), inlined: this runs for every tick of 4 boards
-            n = self._n
-            rate = self._rate
-            t = self._phase + (n * self._period if rate is None else round(n * self._period * rate))
-            delay = t - self.env._now
-            ev = self._timer_ev
-            ev.callbacks = [self._fire]
-            self._schedule(ev, NORMAL, delay if delay > 0 else 0)
-        else:
-            self._arm()
+        self._arm()
 
     def on_timer(self) -> None:
         """The timer interrupt: by default the firmware's tick handler."""
@@ -159,10 +137,7 @@ class Board:
 
     # -- BoardHal ----------------------------------------------------------------------------
     def now_ns(self) -> int:
-        rate = self._rate
-        if rate is None:
-            return self.env._now - self._phase
-        return round((self.env._now - self._phase) / rate)
+        return self.osc.local_time(self.env._now)
 
     def can_send(self, can_id: int, data: bytes) -> bool:
         return self.ctrl.send(Frame(can_id, bytes(data)))
