@@ -19,6 +19,7 @@ from typing import Any, TextIO
 import can
 from can.io.canutils import CanutilsLogReader
 
+from firmware.canmatrix import SYNC_ID
 from harness.errors import UsageError
 from harness.pcap import (
     CAN_EFF_FLAG,
@@ -242,6 +243,17 @@ class IdStats:
     extended: bool
     count: int = 0
     times_ns: list[int] = field(default_factory=list, repr=False)
+    # Latency from the end of the latest SYNC to this frame's end, for frames after a SYNC.
+    after_sync_ns: list[int] = field(default_factory=list, repr=False)
+
+    @property
+    def sync_latency_mean_s(self) -> float | None:
+        a = self.after_sync_ns
+        return statistics.fmean(a) / 1e9 if a else None
+
+    @property
+    def sync_latency_max_s(self) -> float | None:
+        return max(self.after_sync_ns) / 1e9 if self.after_sync_ns else None
 
     def periods_s(self) -> list[float]:
         t = self.times_ns
@@ -291,7 +303,11 @@ class TraceStats:
 def compute_stats(msgs: Iterable[can.Message], window_s: float = 1.0,
                   bitrate: int = 1_000_000,
                   bits_of: Callable[[can.Message], int] = default_frame_bits) -> TraceStats:
-    """Per-id counts and periods, error frames, and bus load per window.
+    """Per-id counts and periods, latency after SYNC, error frames, and bus load per window.
+
+    Latency after SYNC: for every frame that follows a SYNC, the time from the end of the
+    latest SYNC to the end of the frame (how late synchronous PDOs and set-points come in
+    the cycle); SYNC itself has none.
 
     Windows start at the first frame's timestamp.  A frame belongs to the window holding its
     timestamp (its end of frame).  Load = sum of the window's frame bits / (bitrate * window);
@@ -306,6 +322,7 @@ def compute_stats(msgs: Iterable[can.Message], window_s: float = 1.0,
     st = TraceStats(bitrate=bitrate, window_s=window_s)
     win_bits: dict[int, int] = {}
     win_frames: dict[int, int] = {}
+    last_sync: int | None = None
     for msg in msgs:
         t = message_ns(msg)
         if st.first_ns is None:
@@ -321,6 +338,10 @@ def compute_stats(msgs: Iterable[can.Message], window_s: float = 1.0,
             ids = st.ids[key] = IdStats(msg.arbitration_id, key[0])
         ids.count += 1
         ids.times_ns.append(t)
+        if key == (False, SYNC_ID):
+            last_sync = t
+        elif last_sync is not None:
+            ids.after_sync_ns.append(t - last_sync)
         k = (t - st.first_ns) // window_ns
         win_bits[k] = win_bits.get(k, 0) + bits_of(msg)
         win_frames[k] = win_frames.get(k, 0) + 1
@@ -346,13 +367,15 @@ def format_stats(st: TraceStats, out: TextIO) -> None:
     span = ((st.last_ns or 0) - (st.first_ns or 0)) / 1e9
     out.write(f"frames {st.frames}, error frames {st.error_frames}, span {span:.6f} s\n")
     out.write(f"{'id':>10} {'name':<16} {'count':>7} {'mean period ms':>15} "
-              f"{'jitter std ms':>14} {'jitter p-p ms':>14}\n")
+              f"{'jitter std ms':>14} {'jitter p-p ms':>14} {'after SYNC mean ms':>19} "
+              f"{'max ms':>10}\n")
     names = {m.frame_id: m.name for m in database().messages}
     for (ext, cid), s in sorted(st.ids.items()):
         ident = f"{cid:08X}" if ext else f"{cid:03X}"
         name = "" if ext else names.get(cid, "")
         out.write(f"{ident:>10} {name:<16} {s.count:>7} {_ms(s.mean_period_s):>15} "
-                  f"{_ms(s.jitter_std_s):>14} {_ms(s.jitter_pp_s):>14}\n")
+                  f"{_ms(s.jitter_std_s):>14} {_ms(s.jitter_pp_s):>14} "
+                  f"{_ms(s.sync_latency_mean_s):>19} {_ms(s.sync_latency_max_s):>10}\n")
     out.write(f"bus load at {st.bitrate} bit/s over {st.window_s:g} s windows "
               f"(exact frame bits incl. stuffing and intermission):\n")
     for w in st.windows:
