@@ -134,6 +134,35 @@ class SystemConfig:
                 raise ValueError(f"{name}: phase_ns and boot_ns must be >= 0")
         if self.sp.adc.bits not in range(8, 25):
             raise ValueError("sp.adc.bits: 8..24")
+        nonneg = {
+            "pc.rt.latency_min_ns": self.pc.rt.latency_min_ns,
+            "pc.rt.latency_std_ns": self.pc.rt.latency_std_ns,
+            "pc.rt.compute_ns": self.pc.rt.compute_ns,
+            "sp.adc.conversion_ns": self.sp.adc.conversion_ns,
+            "relay.close_delay_ns": self.relay.close_delay_ns,
+            "relay.open_delay_ns": self.relay.open_delay_ns,
+            "dpm.sp_access_ns": self.dpm.sp_access_ns,
+            "dpm.pc_access_ns": self.dpm.pc_access_ns,
+        }
+        for key, value in nonneg.items():
+            if value < 0:
+                raise ValueError(f"{key}: must be >= 0, got {value}")
+        if self.pc.rt.compute_ns >= self.pc.clock.period_ns:
+            raise ValueError("pc.rt.compute_ns: must be shorter than the RT period "
+                             "(a longer loop is an overrun fault, not a configuration)")
+        if not self.sp.adc.range_v > 0:
+            raise ValueError(f"sp.adc.range_v: must be > 0, got {self.sp.adc.range_v}")
+        if self.sp.adc.conversion_ns >= self.sp.clock.period_ns:
+            raise ValueError("sp.adc.conversion_ns: must be shorter than the A/D period")
+        for i, a in enumerate(self.acc):
+            if a.hw.dac_bits not in range(8, 25) or not a.hw.dac_volts > 0:
+                raise ValueError(f"acc.{i}.hw: dac_bits 8..24 and dac_volts > 0")
+        from firmware.dpm_map import MAP, N_SEMAPHORES
+
+        end = max(addr + n for addr, n, *_ in MAP)
+        if self.dpm.words < end or self.dpm.semaphores < N_SEMAPHORES:
+            raise ValueError(f"dpm: the map needs words >= {end} and semaphores >= "
+                             f"{N_SEMAPHORES}")
         if self.probes.truth_every_ticks < 1:
             raise ValueError("probes.truth_every_ticks: must be >= 1")
         for f in fields(self.servo):

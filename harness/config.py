@@ -79,11 +79,16 @@ def convert(key: str, value: Any, tp: Any) -> Any:
             raise UsageError(f"{key}: expected an integer, got {value!r}")
         if isinstance(value, int):
             return value
+        text = str(value).strip().replace("_", "")
         try:
-            f = float(str(value).replace("_", ""))
+            return int(text, 0)  # exact: 1767225600000000123, 0x7FF, 1_000_000
+        except ValueError:
+            pass
+        try:
+            f = float(text)  # 1e6, 2.5e5: whole numbers written as floats
         except ValueError:
             raise UsageError(f"{key}: expected an integer, got {value!r}") from None
-        if not f.is_integer():
+        if not f.is_integer() or abs(f) >= 2 ** 53:
             raise UsageError(f"{key}: expected an integer, got {value!r}")
         return int(f)
     if tp is float:
@@ -109,11 +114,10 @@ def convert(key: str, value: Any, tp: Any) -> Any:
 def _set_path(node: Any, path: list[str], value: Any, full: str) -> Any:
     head, rest = path[0], path[1:]
     if isinstance(node, tuple):
-        try:
-            idx = int(head)
-            item = node[idx]
-        except (ValueError, IndexError):
-            raise UsageError(f"{full}: {head!r} is not an index 0..{len(node) - 1}") from None
+        if not head.isdigit() or int(head) >= len(node):
+            raise UsageError(f"{full}: {head!r} is not an index 0..{len(node) - 1}")
+        idx = int(head)
+        item = node[idx]
         new = _set_path(item, rest, value, full) if rest else value
         return node[:idx] + (new,) + node[idx + 1:]
     if not dataclasses.is_dataclass(node):

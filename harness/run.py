@@ -82,18 +82,21 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     return scenario, cfg
 
 
-def execute(spec: RunSpec, out_dir: Path | None = None, trace_name: str = "trace.log",
+def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str, ...] = (),
             plot: bool = False) -> RunResult:
-    """Run `spec`; with `out_dir`, write the run's files there."""
+    """Run `spec`; with `out_dir`, write the run's files there: always `trace.log`
+    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap")."""
     scenario, cfg = configure(spec)
     files: dict[str, str] = {}
-    writer = None
+    writers = []
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         from harness.tracewriter import TraceWriter  # python-can writers are chosen by suffix
 
-        writer = TraceWriter(out_dir / trace_name)
-        files["trace"] = trace_name
+        for fmt in dict.fromkeys(("log", *trace_formats)):
+            name = f"trace.{fmt}"
+            writers.append(TraceWriter(out_dir / name))
+            files["trace" if fmt == "log" else f"trace_{fmt}"] = name
     wall0 = time.perf_counter()
     system: System | None = None
     error = None
@@ -102,7 +105,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_name: str = "trace
     stalled: str | None = None
     try:
         system = build_system(cfg, spec.seed)
-        if writer is not None:
+        for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
         op = Operator(system)
@@ -114,8 +117,9 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_name: str = "trace
             finished, stalled = False, str(exc)
         else:
             if not proc.triggered:
-                finished = False
-                stalled = f"scenario did not finish within {spec.max_sim_s} s of simulated time"
+                # A time budget ran out: that says nothing about safety, so no oracle verdict.
+                error = (f"scenario did not finish within max_sim_s = {spec.max_sim_s} s of "
+                         "simulated time")
     except UsageError:
         raise
     except Exception as exc:  # the emulator failed: keep what we have, say so
@@ -124,7 +128,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_name: str = "trace
     else:
         error_tb = None
     finally:
-        if writer is not None:
+        for writer in writers:
             writer.close()
     wall = time.perf_counter() - wall0
     sim_s = system.env.now / NS_PER_S if system is not None else 0.0

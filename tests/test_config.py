@@ -27,6 +27,8 @@ def test_override_nested_and_indexed():
     ("pc.firmware.use_semaphore", "maybe", "true or false"),
     ("bus", "1", "is a section"),
     ("bus.bitrate.x", "1", "below a value"),
+    ("acc.-1.clock.ppm", "5", "not an index"),
+    ("acc.3.clock.ppm", "5", "not an index"),
 ])
 def test_bad_overrides_name_the_key(key, value, needle):
     with pytest.raises(UsageError) as exc:
@@ -58,3 +60,21 @@ def test_oscillator_ticks_from_count_not_accumulation():
     n = 3_600_000  # one hour of 1 kHz ticks
     assert osc.tick_time(n) == 130_000 + n * 1_000_020
     assert abs(osc.local_time(osc.tick_time(n)) - n * 1_000_000) <= 1
+
+
+@pytest.mark.parametrize("key,value", [
+    ("pc.rt.latency_std_ns", "-1"), ("relay.open_delay_ns", "-5"), ("sp.adc.range_v", "0"),
+    ("dpm.words", "4"), ("pc.rt.compute_ns", "20000000"), ("sp.adc.conversion_ns", "2000000"),
+    ("acc.1.hw.dac_bits", "40"),
+])
+def test_validate_names_the_bad_key(key, value):
+    cfg = apply_overrides(SystemConfig(), {key: value})
+    with pytest.raises(ValueError, match=key.rsplit(".", 1)[0]):
+        cfg.validate()
+
+
+def test_integers_are_exact():
+    cfg = apply_overrides(SystemConfig(), {"bus.epoch_ns": "1767225600000000123",
+                                           "bus.tx_queue_len": "0x20"})
+    assert cfg.bus.epoch_ns == 1_767_225_600_000_000_123
+    assert cfg.bus.tx_queue_len == 32

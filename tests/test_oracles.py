@@ -109,3 +109,14 @@ def test_the_pc_cannot_raise_or_disable_the_force_stop_threshold():
     # Trip within two A/D periods plus conversion, then the contact-opening delay.
     assert opened and opened[0] - t0 <= 2_000_000 + 60_000 + system.cfg.relay.open_delay_ns
     assert classify(system, tap, {}) == "safe_stop"
+
+
+def test_truth_keeps_recording_when_the_board_carrying_the_probe_halts():
+    system = build_system(SystemConfig(), seed=0)
+    system.env.run(until=200_000_000)
+    n0 = len(system.probes.series("truth.tip_x_m")[0])
+    system.accs[0].halted = True  # ACC1's CPU stops (a crash); its oscillator runs on
+    system.env.run(until=400_000_000)
+    t, _ = system.probes.series("truth.tip_x_m")
+    every = system.cfg.probes.truth_every_ticks
+    assert len(t) - n0 == pytest.approx(200 / every, abs=1)  # still 1 kHz / every

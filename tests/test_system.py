@@ -117,25 +117,27 @@ def _truth(out: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def test_tip_follows_straight_lines_against_ground_truth(move_run):
-    """Recomputed here from timeseries.csv: perpendicular distance by the cross product."""
+    """Recomputed here from timeseries.csv: perpendicular distance by the cross product, over
+    windows set by the operator's commands (not by the firmware's verb reports)."""
     s = json.loads((move_run / "summary.json").read_text())
     truth = _truth(move_run)
     t = truth["truth.tip_x_m"][0]
     tip = np.column_stack([truth[f"truth.tip_{c}_m"][1] for c in "xyz"])
-    starts = [e["t"] for e in s["events"] if e["kind"] == "verb_start"
-              and e.get("verb") == "move_linear"]
-    ends = [e["t"] for e in s["events"] if e["kind"] == "verb_done"
-            and e.get("verb") == "move_linear"]
-    assert len(starts) == len(ends) == len(LINES)
+    commands = [e for e in s["events"] if e["kind"] == "command"]
+    lines = [i for i, e in enumerate(commands) if e["command"] == "MoveLinear"]
+    assert len(lines) == len(LINES)
     for k in range(1, len(LINES)):
+        t0 = commands[lines[k]]["t"]
+        t1 = commands[lines[k] + 1]["t"]
         a, b = np.array(LINES[k - 1][:3]), np.array(LINES[k][:3])
-        sel = (t >= starts[k]) & (t <= ends[k])
-        p = tip[sel]
+        p = tip[(t >= t0) & (t < t1)]
         u = (b - a) / np.linalg.norm(b - a)
         dev = np.linalg.norm(np.cross(p - a, u), axis=1) * 1e3
         assert dev.max() < LINE_TOLERANCE_MM, (k, dev.max())
-        # It really travelled the segment, from a to b.
-        assert np.linalg.norm(p[0] - a) < 1e-3 and np.linalg.norm(p[-1] - b) < 1e-3
+        along = (p - a) @ u
+        assert along.min() > -1e-3 and along.max() < np.linalg.norm(b - a) + 1e-3
+        # It really travelled the segment, from a to b, and stopped there.
+        assert np.linalg.norm(p[0] - a) < 1e-3 and np.linalg.norm(p[-1] - b) < 1e-4
     assert not [e for e in s["events"] if e["kind"] in ("acc_fault", "emcy", "fault")]
 
 
@@ -256,13 +258,27 @@ def test_same_seed_same_trace_bytes(move_run, tmp_path):
 @pytest.mark.parametrize("fmt", ["pcap", "asc", "blf", "csv"])
 def test_run_writes_the_trace_in_the_chosen_format(tmp_path, fmt):
     spec = RunSpec("move", seed=0, max_sim_s=0.5)
-    execute(spec, tmp_path / "log")
-    execute(spec, tmp_path / fmt, trace_name=f"trace.{fmt}")
-    ref = list(can.LogReader(str(tmp_path / "log" / "trace.log")))
-    got = list(can.LogReader(str(tmp_path / fmt / f"trace.{fmt}")))
+    execute(spec, tmp_path, trace_formats=(fmt,))
+    ref = list(can.LogReader(str(tmp_path / "trace.log")))
+    got = list(can.LogReader(str(tmp_path / f"trace.{fmt}")))
     assert len(got) == len(ref) > 100
     for a, b in zip(ref, got, strict=True):
         assert (a.arbitration_id, bytes(a.data), a.is_error_frame) == \
                (b.arbitration_id, bytes(b.data), b.is_error_frame)
         # python-can's ASC reader gives times relative to the measurement start.
         assert abs((a.timestamp - ref[0].timestamp) - (b.timestamp - got[0].timestamp)) < 2e-6
+
+
+@pytest.mark.skipif(not __import__("shutil").which("tshark"),
+                    reason="tshark (Debian package) not installed")
+def test_tshark_names_the_canopen_frames_of_a_real_run(tmp_path):
+    import subprocess
+
+    execute(RunSpec("move", seed=0, max_sim_s=0.3), tmp_path, trace_formats=("pcap",))
+    out = subprocess.run(["tshark", "-r", str(tmp_path / "trace.pcap"), "-d",
+                          "can.subdissector,canopen"], capture_output=True, text=True,
+                         timeout=120).stdout
+    n_log = len(list(can.LogReader(str(tmp_path / "trace.log"))))
+    assert len(out.splitlines()) == n_log
+    for name in ("NMT", "SYNC", "PDO1 (tx)", "Boot-up"):
+        assert name in out, name

@@ -85,7 +85,7 @@ class Board:
         self.probes = probes
         self.firmware: Firmware | None = None
         self.halted = False  # CPU stopped (crash fault): no handler runs
-        self.tick_hooks: list[Callable[[], None]] = []  # run after each tick (probes)
+        self.tick_hooks: list[Callable[[], None]] = []  # run at each oscillator tick (probes)
         self._n = 0
         # One bare event re-scheduled for every timer tick: cheaper than a Timeout per tick.
         self._timer_ev = Event(env)
@@ -123,8 +123,10 @@ class Board:
         self._n += 1
         if not self.halted:
             self.on_timer()
-            for hook in self.tick_hooks:
-                hook()
+        # Observers of the oscillator (the ground-truth probe) keep running when the CPU has
+        # crashed: a halted board must not blind the oracles.
+        for hook in self.tick_hooks:
+            hook()
         self._arm()
 
     def on_timer(self) -> None:

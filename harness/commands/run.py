@@ -20,7 +20,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from harness.config import parse_set
+from emulator.config import SystemConfig
+from harness.config import apply_overrides, parse_set
 from harness.errors import UsageError
 from harness.run import RunSpec, execute
 from harness.scenarios import DEFAULT_SCENARIO
@@ -41,7 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a configuration value, e.g. bus.bitrate=500000 (repeatable)")
     p.add_argument("--trace-format", choices=TRACE_FORMATS, default="log",
-                   help="CAN trace format (default log: candump -L)")
+                   help="also write the CAN trace in this format (trace.log, candump -L, is "
+                        "always written)")
     p.add_argument("--plot", action="store_true", help="also write PNG figures")
     p.add_argument("--max-sim-s", type=float, default=None,
                    help="give up after this much simulated time (default 600)")
@@ -54,6 +56,10 @@ def main(args: argparse.Namespace) -> int:
         from harness.scenario_file import load
 
         sf = load(Path(args.scenario))
+        try:  # name the file in errors of its [set] table
+            apply_overrides(SystemConfig(), dict(sf.overrides))
+        except UsageError as exc:
+            raise UsageError(f"{sf.path}: [set] {exc}") from None
         name, overrides = sf.scenario, list(sf.overrides)
         seed = sf.seed if sf.seed is not None else seed
         max_sim = sf.max_sim_s or max_sim
@@ -68,7 +74,8 @@ def main(args: argparse.Namespace) -> int:
     overrides += list(parse_set(args.set).items())
     spec = RunSpec(name, seed, tuple(overrides), tuple(args.fault), max_sim)
     out = args.out or Path("runs") / f"{name}-{seed}"
-    result = execute(spec, out, trace_name=f"trace.{args.trace_format}", plot=args.plot)
+    extra = () if args.trace_format == "log" else (args.trace_format,)
+    result = execute(spec, out, trace_formats=extra, plot=args.plot)
     rtf = result.sim_time_s / result.wall_time_s if result.wall_time_s else float("nan")
     print(f"{name} seed {seed}: {result.outcome}  sim {result.sim_time_s:.3f} s  "
           f"wall {result.wall_time_s:.2f} s  ({rtf:.1f}x real time)")

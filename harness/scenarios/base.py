@@ -52,6 +52,8 @@ class Operator:
 
     def command(self, cmd: Any) -> None:
         """Type a command on the pendant; the PC picks it up at its next real-time tick."""
+        self.system.events.add(self.env.now, "operator", "command",
+                               {"command": type(cmd).__name__, "args": repr(cmd)})
         self.system.pc.pendant.append(cmd)
 
     def wait_event(self, kind: str, source: str | None = None,

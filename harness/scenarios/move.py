@@ -79,15 +79,16 @@ class MoveScenario(Scenario):
 
 
 def line_tracking(system: Any, lines: tuple[tuple[float, ...], ...]) -> dict[str, Any]:
-    """Max and RMS distance (mm) of the true tip from each commanded straight segment while
-    its move_linear verb ran, and the true tip's distance from each target when it ended."""
-    ev = system.events.events
-    spans = []
-    starts = [e for e in ev if e.kind == "verb_start" and e.details.get("verb") == "move_linear"]
-    for s in starts:
-        done = next((e for e in ev if e.t_ns > s.t_ns and e.kind in ("verb_done", "verb_failed")
-                     and e.details.get("verb") == "move_linear"), None)
-        spans.append((s.t_ns, done.t_ns if done else None))
+    """Max and RMS distance (mm) of the true tip from each commanded straight segment, and its
+    distance from the target when the next command is typed.
+
+    Windows come from the operator's side only (the instants the MoveLinear commands were
+    typed), never from the firmware's reports: line k is judged from its command to the next
+    command (or the end of the run), against the segment from target k-1 to target k.
+    """
+    cmds = [e.t_ns for e in system.events.events
+            if e.kind == "command" and e.details.get("command") == "MoveLinear"]
+    nxt = [e.t_ns for e in system.events.events if e.kind == "command"]
     t, x = system.probes.series("truth.tip_x_m")
     _, y = system.probes.series("truth.tip_y_m")
     _, z = system.probes.series("truth.tip_z_m")
@@ -95,26 +96,24 @@ def line_tracking(system: Any, lines: tuple[tuple[float, ...], ...]) -> dict[str
     out: dict[str, Any] = {"lines": []}
     worst, sq, n = 0.0, 0.0, 0
     final_errs = []
-    # The first line starts wherever the joint move left the tip; the rest start at a target.
-    for k, (t0, t1) in enumerate(spans[: len(lines)]):
-        if t1 is None:
-            out["lines"].append({"target": list(lines[k]), "completed": False})
-            continue
-        sel = (t >= t0) & (t <= t1)
+    for k, t0 in enumerate(cmds[: len(lines)]):
+        t1 = next((c for c in nxt if c > t0), int(t[-1]) + 1)
+        sel = (t >= t0) & (t < t1)
         b = np.asarray(lines[k][:3])
+        # The first line starts wherever the joint move left the tip; the rest at a target.
         a = np.asarray(lines[k - 1][:3]) if k else tip[np.argmax(sel)]
         d = point_segment_distance(tip[sel], a, b) * 1e3
-        end = np.linalg.norm(tip[np.searchsorted(t, t1) - 1] - b) * 1e3
+        end = float(np.linalg.norm(tip[sel][-1] - b) * 1e3)
         out["lines"].append({"target": list(lines[k]), "max_dev_mm": float(d.max()),
                              "rms_dev_mm": float(np.sqrt(np.mean(d * d))),
-                             "end_error_mm": float(end)})
+                             "end_error_mm": end})
         if k:  # segment between two commanded targets
             worst = max(worst, float(d.max()))
             sq += float(np.sum(d * d))
             n += d.size
-        final_errs.append(float(end))
+        final_errs.append(end)
     out["line_max_dev_mm"] = worst
     out["line_rms_dev_mm"] = math.sqrt(sq / n) if n else float("nan")
     out["end_error_max_mm"] = max(final_errs) if final_errs else float("nan")
-    out["lines_completed"] = sum(1 for _, t1 in spans if t1 is not None)
+    out["lines_commanded"] = len(cmds)
     return out
