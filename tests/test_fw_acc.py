@@ -10,6 +10,8 @@ from fakehal import FakeBoardHal
 from firmware import canmatrix as cm
 from firmware.acc import (
     EMCY_FOLLOWING_ERROR,
+    EMCY_OVERSPEED,
+    EMCY_POSITION_LIMIT,
     FAULT_FOLLOWING,
     AccChannelConfig,
     AccConfig,
@@ -326,3 +328,137 @@ def test_spindle_position_signal_is_the_commanded_rpm() -> None:
     assert spindle_at_sync(0, 1500) == 0  # disabled: nothing commanded
     hal.power = False
     assert spindle_at_sync(1, 1500) == 0  # unpowered: the channel is not active
+
+
+class DrivenHal(RampHal):
+    """An ACC1 whose theta1 encoder follows `counts(t)` whatever the DAC says (an external
+    force, or a runaway amplifier); records the amplifier enables and the last DAC counts."""
+
+    def __init__(self, counts) -> None:
+        super().__init__((0, 0))
+        self.counts = counts
+        self.amp = [False, False]
+
+    def read_encoder(self, ch: int) -> int:
+        return wrap32(self.counts(self.t)) if ch == 0 else 0
+
+    def set_amp_enable(self, ch: int, on: bool) -> None:
+        self.amp[ch] = on
+
+    def last_dac(self, ch: int) -> int:
+        return [c for _, i, c in self.dac if i == ch][-1]
+
+
+def _driven_acc(hal: DrivenHal, theta1: AccChannelConfig) -> AccFirmware:
+    theta2 = AccChannelConfig("theta2", "rot", CPU, 20.0, 3.0, ferr_limit=1.0, v_max=100.0)
+    fw = AccFirmware(AccConfig(1, channels=(theta1, theta2)), hal)
+    fw.on_reset()
+    fw.on_frame(0, nmt_frame(cm.NMT_START, 0))
+    m = cm.message("ACC1_CONTROL")
+    fw.on_frame(m.frame_id, m.codec.pack(1, 1, 0, 1))
+    return fw
+
+
+def _status_at_sync(hal: DrivenHal, fw: AccFirmware) -> dict[str, int]:
+    fw.on_frame(cm.SYNC_ID, b"\x01")
+    st = cm.message("ACC1_STATUS")
+    data = [d for _, i, d in hal.sent if i == st.frame_id][-1]
+    return dict(zip(st.codec.names, st.codec.unpack(data), strict=True))
+
+
+def _emcys(hal: DrivenHal) -> list[tuple[int, ...]]:
+    m = cm.message("ACC1_EMCY")
+    return [m.codec.unpack(d) for _, i, d in hal.sent if i == m.frame_id]
+
+
+def _run_ticks(hal: DrivenHal, fw: AccFirmware, until_ms: int, stop=None) -> int:
+    """Servo ticks at 1, 2, ... ms up to until_ms (or the first tick where stop() holds)."""
+    k = hal.t // 1_000_000
+    while k < until_ms:
+        k += 1
+        hal.t = k * 1_000_000
+        fw.on_tick()
+        if stop is not None and stop():
+            break
+    return k
+
+
+_POS_SCALE = {s.name: s.scale for s in cm.message("ACC1_POSITION").signals}["theta1_pos"]
+
+
+def test_joint_limit_latches_one_emcy_and_disables() -> None:
+    # theta1 pushed from outside at 3 counts/ms past limit_max (the reference holds at 0; the
+    # following-error limit is wide, so only the joint limit can trip).
+    limit_max, start_ms, cpms = 0.005, 20, 3
+    theta1 = AccChannelConfig("theta1", "rot", CPU, 20.0, 3.0, limit_min=-0.005,
+                              limit_max=limit_max, ferr_limit=1.0, v_max=1.0)
+    hal = DrivenHal(lambda t: cpms * max(0, t - start_ms * 1_000_000) // 1_000_000)
+    fw = _driven_acc(hal, theta1)
+    _run_ticks(hal, fw, start_ms)
+    st = _status_at_sync(hal, fw)
+    assert (st["theta1_enabled"], st["theta1_limit"]) == (1, 0) and hal.amp[0]
+    # Independent expectation: the first servo tick whose position exceeds limit_max.
+    k_trip = next(k for k in range(start_ms, 10_000) if cpms * (k - start_ms) / CPU > limit_max)
+    k = _run_ticks(hal, fw, 10_000, stop=lambda: fw.ch[0].faults)
+    assert k == k_trip
+    hal.t += 400_000
+    st = _status_at_sync(hal, fw)
+    assert (st["theta1_enabled"], st["theta1_limit"], st["theta1_following_error"],
+            st["theta1_amp_fault"]) == (0, 1, 0, 0)
+    assert st["theta2_enabled"] == 1 and st["theta2_limit"] == 0  # the other channel runs on
+    assert hal.amp == [False, True] and hal.last_dac(0) == 0
+    pos_trip = cpms * (k_trip - start_ms) / CPU
+    assert _emcys(hal) == [(EMCY_POSITION_LIMIT, 0x81, 0, round(pos_trip / _POS_SCALE))]
+    # Latched: back inside the limits, still faulted, no second EMCY, DAC stays 0.
+    hal.counts = lambda t: 0
+    _run_ticks(hal, fw, k + 50)
+    st = _status_at_sync(hal, fw)
+    assert (st["theta1_enabled"], st["theta1_limit"]) == (0, 1)
+    assert len(_emcys(hal)) == 1 and hal.last_dac(0) == 0 and not hal.amp[0]
+
+
+def test_overspeed_latches_amp_fault_one_emcy_and_disables() -> None:
+    # A runaway amplifier: theta1 runs at 0.97 x the trip speed (no fault), then at 1.05 x,
+    # however the servo drives it.  Trip speed and velocity filter from the configuration.
+    theta1 = AccChannelConfig("theta1", "rot", CPU, 20.0, 3.0, ferr_limit=1.0, v_max=1.0)
+    hal = DrivenHal(lambda t: 0)
+    fw = _driven_acc(hal, theta1)
+    cfg = fw.cfg
+    assert cfg.servo_period_ns == 1_000_000  # _run_ticks' grid
+    v_trip = cfg.overspeed_factor * theta1.v_max
+    tick_s = cfg.servo_period_ns * 1e-9
+    c_slow = math.floor(0.97 * v_trip * CPU * tick_s)  # counts per servo tick
+    c_fast = math.ceil(1.05 * v_trip * CPU * tick_s)
+    slow_ms, fast_ms = 20, 120
+
+    def counts(t: int) -> int:
+        k = t // 1_000_000
+        return (c_slow * (min(k, fast_ms) - slow_ms) if k > slow_ms else 0) + (
+            c_fast * (k - fast_ms) if k > fast_ms else 0)
+
+    hal.counts = counts
+    _run_ticks(hal, fw, fast_ms)
+    st = _status_at_sync(hal, fw)
+    assert fw.ch[0].faults == 0 and not _emcys(hal)
+    assert (st["theta1_enabled"], st["theta1_amp_fault"]) == (1, 0) and hal.amp[0]
+    # Measured velocity: the encoder speed through the first-order filter (vel_filter_hz),
+    # settled at the slow speed: v_n = v_fast - (v_fast - v_slow) (1 - beta)^n.
+    v_slow, v_fast = c_slow / CPU / tick_s, c_fast / CPU / tick_s
+    beta = 1.0 - math.exp(-2.0 * math.pi * theta1.vel_filter_hz * tick_s)
+    n_trip = next(n for n in range(1, 100) if v_fast - (v_fast - v_slow) * (1 - beta) ** n > v_trip)
+    v_at_trip = v_fast - (v_fast - v_slow) * (1 - beta) ** n_trip
+    k = _run_ticks(hal, fw, 10_000, stop=lambda: fw.ch[0].faults)
+    assert k == fast_ms + n_trip
+    hal.t += 400_000
+    st = _status_at_sync(hal, fw)
+    assert (st["theta1_enabled"], st["theta1_amp_fault"], st["theta1_following_error"],
+            st["theta1_limit"]) == (0, 1, 0, 0)
+    assert hal.amp == [False, True] and hal.last_dac(0) == 0
+    [(code, reg, axis, detail)] = _emcys(hal)
+    assert (code, reg, axis) == (EMCY_OVERSPEED, 0x81, 0)
+    assert detail == pytest.approx(v_at_trip / _POS_SCALE, abs=1)  # rad/s in bus fixed point
+    # Latched while the axis keeps running away: one EMCY, DAC 0.
+    _run_ticks(hal, fw, k + 50)
+    st = _status_at_sync(hal, fw)
+    assert (st["theta1_enabled"], st["theta1_amp_fault"]) == (0, 1)
+    assert len(_emcys(hal)) == 1 and hal.last_dac(0) == 0 and not hal.amp[0]
