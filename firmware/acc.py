@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 from firmware import canmatrix as cm
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
+from firmware.registers import wrap_delta32
 
 _OPERATIONAL = cm.STATE_OPERATIONAL
 
@@ -242,10 +243,11 @@ class AccFirmware:
         called at most once per channel, configuration lives in `_Channel` slots, nothing is
         allocated, and a DAC write is skipped when the counts equal the last ones written (the
         DAC holds them).  Per channel: encoder (the only place the servo's position and
-        velocity state is updated), activation, then the spindle's open-loop command (`_dac`)
-        or the position loop: reference (`_ref`, the one definition of the interpolation,
-        also used at SYNC and set-point reception), fault checks, control law, conditional
-        integration, DAC.
+        velocity state is updated), activation, then the spindle's open-loop command or the
+        position loop: reference (`_ref`, the one definition of the interpolation, also used
+        at SYNC and set-point reception), fault checks, control law, conditional
+        integration; both end in `_dac`, the one DAC write (saturate, round, skip if
+        unchanged).
         """
         hal = self.hal
         now = hal.now_ns()
@@ -256,15 +258,14 @@ class AccFirmware:
         tick_s = self._tick_s
         ref_at = self._ref
         lim = self._dac_lim
-        dac_per_volt = self._dac_per_volt
+        dac = self._dac
         i = 0
         for c in self.ch:
             cpu = c.cpu
             if cpu:
                 raw = hal.read_encoder(i)
-                d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+                c.counts += wrap_delta32(raw, c.last_raw)
                 c.last_raw = raw
-                c.counts += d
                 pos = c.counts / cpu
                 c.vel += c.beta * ((pos - c.pos) / tick_s - c.vel)
                 c.pos = pos
@@ -275,7 +276,7 @@ class AccFirmware:
                 i += 1
                 continue
             if c.is_rpm:
-                self._dac(i, c, c.rpm_cmd * c.inv_tpv)
+                dac(i, c, c.rpm_cmd * c.inv_tpv)
                 i += 1
                 continue
             ref, vref = ref_at(c, now)
@@ -297,18 +298,12 @@ class AccFirmware:
                 if volts >= lim:
                     if not e > 0.0:
                         c.integ += e * tick_s
-                    volts = lim
                 elif volts <= -lim:
                     if not e < 0.0:
                         c.integ += e * tick_s
-                    volts = -lim
                 else:
                     c.integ += e * tick_s
-                c.volts = volts
-                counts = round(volts * dac_per_volt)
-                if counts != c.dac:
-                    c.dac = counts
-                    hal.write_dac(i, counts)
+                dac(i, c, volts)
             i += 1
         if now >= nmt.next_heartbeat_ns:  # nmt.tick(now) has nothing to do before that
             nmt.tick(now)
@@ -335,7 +330,8 @@ class AccFirmware:
         return c.p0 + c.v * (t_hold - c.t0) * 1e-9, 0.0
 
     def _dac(self, i: int, c: _Channel, volts: float) -> None:
-        lim = self.cfg.dac_volts
+        """The one DAC write: saturate at +-dac_volts, round to counts, skip if unchanged."""
+        lim = self._dac_lim
         volts = lim if volts > lim else (-lim if volts < -lim else volts)
         c.volts = volts
         counts = round(volts * self._dac_per_volt)
@@ -409,8 +405,7 @@ class AccFirmware:
             # saturated at the DAC's full scale).
             return round(c.volts * c.cfg.torque_per_volt), 0
         raw = self.hal.read_encoder(i)
-        d = ((raw - c.last_raw + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
-        pos = (c.counts + d) / c.cpu
+        pos = (c.counts + wrap_delta32(raw, c.last_raw)) / c.cpu
         ferr = self._ref(c, now)[0] - pos if c.active else 0.0
         c.ferr_sync = ferr
         f = round(ferr / _FERR_SCALE[c.cfg.kind])

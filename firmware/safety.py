@@ -41,6 +41,7 @@ from firmware.dpm_map import (
     STATUS_POWER,
     STATUS_STOP,
 )
+from firmware.registers import wrap_delta32
 
 LBF_N = 4.4482216152605  # newtons per pound-force
 
@@ -331,9 +332,8 @@ class SafetyFirmware:
         cpu = self.cfg.redundant_counts_per_unit
         for i in range(5):
             raw = hal.read_redundant_encoder(i)
-            d = ((raw - enc_raw[i] + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
+            enc_counts[i] += wrap_delta32(raw, enc_raw[i])
             enc_raw[i] = raw
-            enc_counts[i] += d
             red_pos[i] = enc_counts[i] / cpu[i]
         silent = self._silent
         limit = self.cfg.acc_silent_syncs
