@@ -57,6 +57,10 @@ _ACC_POS_CHECK = {cid: tuple((a, cm.AXES.index(a), cm.KIND_SCALE[cm.AXIS_KIND[a]
 _AXIS_SCALE = tuple(cm.KIND_SCALE[cm.AXIS_KIND[a]] for a in cm.AXES[:5])
 _OPERATIONAL = cm.STATE_OPERATIONAL
 _FORCE_SCALE_N = dm.FORCE_SCALE_N
+# SP_STATUS.force_mag fixed point, from the CAN matrix (raw = |F| / scale, unsigned, saturated).
+_FORCE_MAG = {s.name: s for s in cm.message("SP_STATUS").signals}["force_mag"]
+_FORCE_MAG_SCALE = _FORCE_MAG.scale
+_FORCE_MAG_MAX = (1 << _FORCE_MAG.length) - 1
 _TORQUE_SCALE_NM = dm.TORQUE_SCALE_NM
 
 
@@ -354,7 +358,7 @@ class SafetyFirmware:
         power = hal.power_sensed()
         hal.can_send(cm.TPDO_BASE[2] + node, self._status_codec.pack(
             rp4, self.pause, self.stop, self.permit, power, self.mismatch, self.pause_check,
-            min(0xFFFF, round(self.force_mag_n / 0.01)), self.seq & 0xFF))
+            min(_FORCE_MAG_MAX, round(self.force_mag_n / _FORCE_MAG_SCALE)), self.seq & 0xFF))
 
     def _cross_check(self, can_id: int, data: bytes) -> None:
         node = can_id - cm.TPDO_BASE[0]

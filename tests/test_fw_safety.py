@@ -259,3 +259,20 @@ def test_stop_persists_while_a_welded_relay_keeps_power_on() -> None:
     assert not sp.stop and not hal.mem[dm.SP_STATUS] & dm.STATUS_STOP
     assert [k for k, _ in hal.reports].count("relay_not_open") == 1
     assert [k for k, _ in hal.reports].count("force_stop") == 1
+
+
+def test_status_pdo_force_magnitude_in_the_matrix_fixed_point() -> None:
+    hal = Hal()
+    sp = SafetyFirmware(CFG, hal)
+    sp.on_reset()
+    sp.on_frame(0, nmt_frame(cm.NMT_START, 0))
+    m = cm.message("SP_STATUS")
+    scale = {s.name: s.scale for s in m.signals}["force_mag"]
+    for fz in (0.0, 12.3, -30.0, 60.0):
+        sample(sp, hal, fz)
+        sp.on_frame(cm.SYNC_ID, b"\x01")
+        st = dict(zip(m.codec.names, m.codec.unpack([d for i, d in hal.sent
+                                                      if i == m.frame_id][-1]), strict=True))
+        # |F| as sensed (A/D quantisation: 20 N/V * 10 V / 2048) within half a bus unit
+        mag = abs(round(fz / 20.0 / LSB_V) * LSB_V * 20.0)
+        assert st["force_mag"] * scale == pytest.approx(mag, abs=scale / 2 + 1e-9)
