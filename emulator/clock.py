@@ -22,9 +22,10 @@ def seconds(t_ns: int) -> float:
 class Oscillator:
     """A board's crystal: nominal period, frequency error and start phase.
 
-    Tick n happens at `phase_ns + n * period_ns * (1 + ppm*1e-6)` of true time, computed from n
-    (never accumulated) so that no rounding error builds up over a long run.  A positive ppm
-    means the crystal is slow: its ticks come later than nominal.
+    The crystal runs at f = f0 (1 + ppm 1e-6), the usual sign: a positive ppm is a fast crystal
+    whose ticks come early.  Tick n happens at `phase_ns + n * period_ns / (1 + ppm*1e-6)` of
+    true time, computed from n (never accumulated) so that no rounding error builds up over a
+    long run.
     """
 
     period_ns: int
@@ -42,11 +43,11 @@ class Oscillator:
         rate = self._rate
         if rate is None:
             return self.phase_ns + n * self.period_ns
-        return self.phase_ns + round(n * self.period_ns * rate)
+        return self.phase_ns + round(n * self.period_ns / rate)
 
     def local_time(self, t_ns: int) -> int:
         """What the board's own clock reads at true time t (its counter times nominal period)."""
         rate = self._rate
         if rate is None:
             return t_ns - self.phase_ns
-        return round((t_ns - self.phase_ns) / rate)
+        return round((t_ns - self.phase_ns) * rate)

@@ -56,10 +56,14 @@ def test_flatten_lists_every_leaf():
 
 def test_oscillator_ticks_from_count_not_accumulation():
     osc = Oscillator(period_ns=1_000_000, ppm=20.0, phase_ns=130_000)
-    # Independent: 20 ppm slow crystal, tick n at phase + n * 1.00002 ms.
-    n = 3_600_000  # one hour of 1 kHz ticks
-    assert osc.tick_time(n) == 130_000 + n * 1_000_020
+    # Independent: a crystal 20 ppm fast runs at 1000.02 Hz; after one hour of ticks it is
+    # 3_600_000 * 1 ms * 20e-6 / (1 + 20e-6) = 71.9986 ms ahead of nominal.
+    n = 3_600_000
+    ahead_ns = n * 1_000_000 - (osc.tick_time(n) - 130_000)
+    assert abs(ahead_ns - 3.6e12 * 20e-6 / (1 + 20e-6)) <= 1
     assert abs(osc.local_time(osc.tick_time(n)) - n * 1_000_000) <= 1
+    slow = Oscillator(period_ns=1_000_000, ppm=-20.0)
+    assert slow.tick_time(n) > n * 1_000_000
 
 
 @pytest.mark.parametrize("key,value", [

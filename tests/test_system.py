@@ -85,7 +85,7 @@ def test_sync_period_and_jitter_follow_the_rt_timer_model(frames):
     cfg = SystemConfig()
     t = np.array([m.timestamp for m in frames if m.arbitration_id == cm.SYNC_ID])
     d = np.diff(t)
-    nominal = cfg.pc.clock.period_ns * (1 + cfg.pc.clock.ppm * 1e-6) / 1e9
+    nominal = cfg.pc.clock.period_ns / (1 + cfg.pc.clock.ppm * 1e-6) / 1e9  # fast = early
     assert abs(d.mean() - nominal) < 1e-6
     # Latency = min + half-normal(sigma): the difference of two has std sigma*sqrt(2(1-2/pi)).
     sigma = cfg.pc.rt.latency_std_ns / 1e9

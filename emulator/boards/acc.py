@@ -41,14 +41,6 @@ class AccBoard(Board):
         self.dac_faults: list[list[Callable[[int], int]]] = [[], []]
         self.dac_counts = [0, 0]
         self._dac_written = [False, False]
-        # Hot-path shortcuts: the plant's bound sensor/actuator methods.
-        p = plant.plant
-        self._advance_to = p.advance_to
-        self._motor_counts = p.motor_encoder_counts
-        self._set_amp_input = p.set_amp_input
-        # The rail changes only when the relay's contacts move (which syncs the plant first),
-        # so reading it needs no integration step: power_ok() is the plant's power_rail().
-        self.power_ok = p.power_rail
 
     def start(self, firmware) -> None:
         super().start(firmware)
@@ -58,17 +50,10 @@ class AccBoard(Board):
         axis = self.axes[ch]
         if axis >= N_JOINTS:  # the spindle channel has no encoder wired: the counter stays 0
             return 0
-        pc = self._plant
-        now = self.env._now
-        if pc._t != now:  # PlantClock.sync(), inlined: the plant is behind
-            self._advance_to(now)
-            pc._t = now
-        v = self._motor_counts(axis)
-        faults = self.encoder_faults[ch]
-        if faults:
-            for f in faults:
-                v = f(v)
-        return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000  # wrap32, inlined: hot path
+        v = self._plant.sync().motor_encoder_counts(axis)
+        for f in self.encoder_faults[ch]:
+            v = f(v)
+        return wrap32(v)
 
     def write_dac(self, ch: int, counts: int) -> None:
         top = self._dac_max
@@ -82,15 +67,12 @@ class AccBoard(Board):
             return  # the DAC holds its output: rewriting the same code changes nothing
         self.dac_counts[ch] = counts
         self._dac_written[ch] = True
-        pc = self._plant
-        now = self.env._now
-        if pc._t != now:  # PlantClock.sync(), inlined
-            self._advance_to(now)
-            pc._t = now
-        self._set_amp_input(self.axes[ch], counts * self._volts_per_count)
+        self._plant.sync().set_amp_input(self.axes[ch], counts * self._volts_per_count)
 
     def set_amp_enable(self, ch: int, on: bool) -> None:
         self._plant.sync().set_amp_enable(self.axes[ch], bool(on))
 
-    def power_ok(self) -> bool:  # replaced per instance by the plant's power_rail (above)
-        return bool(self._plant.plant.power_rail())
+    def power_ok(self) -> bool:
+        # The rail changes only when the relay's contacts move (which syncs the plant first),
+        # so reading it needs no integration step.
+        return self._plant.plant.power_rail()

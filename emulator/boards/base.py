@@ -7,12 +7,11 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import simpy
-from simpy.core import NORMAL
-from simpy.events import Event
 
 from emulator.can.frame import Frame
 from emulator.clock import Oscillator
 from emulator.probes import EventLog, ProbeRecorder
+from emulator.sched import call_later
 
 
 class Firmware(Protocol):
@@ -87,11 +86,6 @@ class Board:
         self.halted = False  # CPU stopped (crash fault): no handler runs
         self.tick_hooks: list[Callable[[], None]] = []  # run at each oscillator tick (probes)
         self._n = 0
-        # One bare event re-scheduled for every timer tick: cheaper than a Timeout per tick.
-        self._timer_ev = Event(env)
-        self._timer_ev._ok = True
-        self._timer_ev._value = None
-        self._schedule = env.schedule
 
     # -- life cycle --------------------------------------------------------------------------
     def start(self, firmware: Firmware) -> None:
@@ -115,9 +109,7 @@ class Board:
 
     def _arm(self) -> None:
         delay = self.tick_time(self._n) - self.env._now
-        ev = self._timer_ev
-        ev.callbacks = [self._fire]
-        self._schedule(ev, NORMAL, delay if delay > 0 else 0)
+        call_later(self.env, delay if delay > 0 else 0, self._fire)
 
     def _fire(self, _ev: simpy.Event) -> None:
         self._n += 1

@@ -12,6 +12,7 @@ import numpy as np
 from emulator.boards.base import Board, DpmHalMixin
 from emulator.can.frame import Frame
 from emulator.dpm import DpmPort
+from firmware.canmatrix import SYNC_ID
 
 
 @dataclass(frozen=True)
@@ -30,8 +31,6 @@ class RtTimerConfig:
 
 class PcBoard(DpmHalMixin, Board):
     """Implements `firmware.hal.PcHal`."""
-
-    SYNC_ID = 0x080
 
     def __init__(self, *args, dpm: DpmPort, rt: RtTimerConfig, rng: np.random.Generator,
                  **kwargs) -> None:
@@ -78,7 +77,7 @@ class PcBoard(DpmHalMixin, Board):
 
     def can_send(self, can_id: int, data: bytes) -> bool:
         frame = Frame(can_id, bytes(data))
-        if self._in_tick and can_id != self.SYNC_ID:
+        if self._in_tick and can_id != SYNC_ID:
             self._held.append(frame)
             return True
         return self.ctrl.send(frame)

@@ -6,15 +6,11 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from simpy.core import NORMAL
-from simpy.events import Event
-
 from emulator.boards.acc import wrap32
 from emulator.boards.base import Board, DpmHalMixin, PlantClock
 from emulator.dpm import DpmPort
 from emulator.relay import MotorPowerRelay
-
-_new_event = object.__new__
+from emulator.sched import call_later
 
 
 @dataclass(frozen=True)
@@ -44,12 +40,6 @@ class SafetyBoard(DpmHalMixin, Board):
         self.count_faults: list[Callable[[list[int]], list[int]]] = []
         self.encoder_faults: list[list[Callable[[int], int]]] = [[] for _ in range(5)]
         self._converting: deque[tuple[int, ...]] = deque()  # held samples being converted
-        # Hot-path shortcuts: the plant's force sensor and the scheduler.
-        self._sync = plant.sync
-        self._sensor_volts = plant.plant.force_sensor_volts
-        # The rail is discrete (the relay syncs the plant when its contacts move): no
-        # integration step needed, so power_sensed() is the plant's power_rail() (a bool).
-        self.power_sensed = plant.plant.power_rail
         self._conversion_ns = adc.conversion_ns
 
     @property
@@ -69,45 +59,19 @@ class SafetyBoard(DpmHalMixin, Board):
     def quantise(self, volts: list[float] | tuple[float, ...]) -> list[int]:
         """Bipolar two's-complement converter with clipping at the rails."""
         full, low, k = self._full, -self._full - 1, self._counts_per_volt
-        out = []
-        for v in volts:
-            c = round(v * k)
-            out.append(low if c < low else (full if c > full else c))
-        return out
+        return [min(full, max(low, round(v * k))) for v in volts]
 
     def on_timer(self) -> None:
-        self._sync()
-        volts = self._sensor_volts()  # held at this A/D clock edge
+        volts = self._plant.sync().force_sensor_volts()  # held at this A/D clock edge
         if self.volt_faults:
             volts = [float(v) for v in volts]
             for f in self.volt_faults:
                 volts = f(volts)
-        if self.count_faults:
-            counts = self.quantise(volts)
-            for f in self.count_faults:
-                counts = f(counts)
-            counts = tuple(counts)
-        else:
-            # quantise(volts), unrolled for the six channels (1 kHz path)
-            full, low, k = self._full, -self._full - 1, self._counts_per_volt
-            v0, v1, v2, v3, v4, v5 = volts
-            c0, c1, c2 = round(v0 * k), round(v1 * k), round(v2 * k)
-            c3, c4, c5 = round(v3 * k), round(v4 * k), round(v5 * k)
-            counts = (low if c0 < low else (full if c0 > full else c0),
-                      low if c1 < low else (full if c1 > full else c1),
-                      low if c2 < low else (full if c2 > full else c2),
-                      low if c3 < low else (full if c3 > full else c3),
-                      low if c4 < low else (full if c4 > full else c4),
-                      low if c5 < low else (full if c5 > full else c5))
-        self._converting.append(counts)
-        # A bare event, as a Timeout would be scheduled (same instant, priority and order),
-        # with the attributes Event.__init__ and triggering would set.
-        ev = _new_event(Event)
-        ev.env = self.env
-        ev.callbacks = [self._converted]
-        ev._ok = True
-        ev._value = None
-        self._schedule(ev, NORMAL, self._conversion_ns)
+        counts = self.quantise(volts)
+        for f in self.count_faults:
+            counts = f(counts)
+        self._converting.append(tuple(counts))
+        call_later(self.env, self._conversion_ns, self._converted)
 
     def start(self, firmware) -> None:
         super().start(firmware)
@@ -128,8 +92,10 @@ class SafetyBoard(DpmHalMixin, Board):
     def set_relay_permit(self, on: bool) -> None:
         self.relay.set_permit(bool(on))
 
-    def power_sensed(self) -> bool:  # replaced per instance by the plant's power_rail (above)
-        return bool(self._plant.plant.power_rail())  # discrete: no integration step needed
+    def power_sensed(self) -> bool:
+        # The rail is discrete (the relay syncs the plant when its contacts move): no
+        # integration step is needed to read it.
+        return self._plant.plant.power_rail()
 
 
 

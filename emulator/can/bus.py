@@ -23,6 +23,8 @@ import simpy
 from simpy.core import NORMAL
 from simpy.events import Event
 
+from emulator.sched import call_later
+
 from .controller import (
     BUS_OFF,
     ERROR_ACTIVE,
@@ -58,7 +60,6 @@ from .socketcan import (
 NS_PER_S = 1_000_000_000
 DEFAULT_EPOCH_NS = 1_767_225_600 * NS_PER_S  # 2026-01-01T00:00:00Z
 
-_new_event = object.__new__
 
 ARB_PRIORITY = 2
 """SimPy priority of the arbitration event: after NORMAL, see the module docstring."""
@@ -177,14 +178,7 @@ class CanBus:
 
     def _call(self, delay: int, priority: int, fn: Callable[[Event], None],
               value: Any = None) -> None:
-        # A bare pre-triggered Event: cheaper than a Timeout or a process per frame.  Its
-        # attributes are set here directly (what Event.__init__ and triggering would set).
-        ev = _new_event(Event)
-        ev.env = self.env
-        ev.callbacks = [fn]
-        ev._ok = True
-        ev._value = value
-        self.env.schedule(ev, priority, delay)
+        call_later(self.env, delay, fn, priority, value)
 
     def _kick(self) -> None:
         """A frame was queued: if the bus is idle, arbitrate at this instant."""
