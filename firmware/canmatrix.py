@@ -167,7 +167,7 @@ def _hb(node: int) -> MessageDef:
         f"{name}_HEARTBEAT", HEARTBEAT_BASE + node, 1, name, ("PC",) if node != NODE_PC else (),
         (Signal("state", 0, 7, choices=tuple(HEARTBEAT_STATES.items()),
                 comment="NMT state of the producer"),
-         Signal("toggle", 7, 1, comment="always 0 for heartbeat")),
+         Signal("reserved", 7, 1, comment="CiA 301: reserved, always 0")),
         cycle_time_ms=100, comment="CANopen heartbeat / boot-up (state 0)")
 
 

@@ -25,7 +25,7 @@ DEFAULT_HEARTBEAT_PERIOD_NS = 100_000_000  # CiA 301 producer time, 100 ms
 
 
 def heartbeat_frame(state: int) -> bytes:
-    """Heartbeat / boot-up payload for NMT `state` (toggle bit always 0)."""
+    """Heartbeat / boot-up payload for NMT `state` (bit 7 reserved, 0)."""
     return _HB_CODEC.pack(state, 0)
 
 

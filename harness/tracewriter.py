@@ -21,8 +21,7 @@ from types import TracebackType
 from typing import Any
 
 import can
-from can.io.canutils import CanutilsLogWriter
-from can.io.generic import MessageWriter
+from can.io.generic import MessageWriter, TextIOMessageWriter
 
 from harness.errors import UsageError
 from harness.pcap import CAN_ERR_BUSERROR, CAN_ERR_FLAG, CAN_ERR_MASK, PcapWriter
@@ -30,38 +29,47 @@ from harness.pcap import CAN_ERR_BUSERROR, CAN_ERR_FLAG, CAN_ERR_MASK, PcapWrite
 SUPPORTED = (".log", ".asc", ".blf", ".csv", ".pcap")
 
 
-class CandumpLogWriter(CanutilsLogWriter):
-    """candump `-L` writer that keeps what python-can's writer drops.
+class CandumpLogWriter(TextIOMessageWriter):
+    """candump `-L` log writer (`(seconds.micros) channel ID#DATA`), one line per message.
 
-    - Error frames: python-can writes every error frame as `20000080#...`; this writes the
-      message's SocketCAN error class (`arbitration_id`) and data as candump does, with
-      CAN_ERR_BUSERROR added: python-can's reader recognises an error frame only by that bit
-      and would read e.g. a controller-state frame `20000204#...` as an extended data frame.
-      The exact class (without the added bit) is kept by `.pcap`, `.blf` and `.csv`.
-    - Remote frames: the DLC is written (`123#R5`), as can-utils >= 2020 and python-can's and
-      cantools' readers understand; python-can writes a bare `R`, which reads back as DLC 0.
+    Written here rather than through python-can's `CanutilsLogWriter` because that one drops
+    what a trace of this emulator must keep:
+    - timestamps: from the message's integer `timestamp_ns` where it has one, rounded to the
+      microsecond exactly (the float `timestamp` near 1.7e9 s only resolves ~0.24 us);
+    - error frames: the message's SocketCAN error class (`arbitration_id`) and data, with
+      CAN_ERR_BUSERROR added, since python-can's reader recognises an error frame only by
+      that bit (it would read e.g. a controller-state frame `20000204#...` as an extended
+      data frame); the exact class is kept by `.pcap`, `.blf` and `.csv`;
+    - remote frames: the DLC (`123#R5`), which can-utils >= 2020, python-can's and cantools'
+      readers understand.
+    Data frames end in ` R` (received) or ` T`, as python-can writes and reads them.
     """
 
+    def __init__(self, file: str | Path, channel: str = "can0", **kwargs: Any) -> None:
+        super().__init__(file, mode="w", **kwargs)
+        self.channel = channel
+
+    @staticmethod
+    def _stamp(msg: can.Message) -> str:
+        ns = getattr(msg, "timestamp_ns", None)
+        if ns is None:
+            return f"{msg.timestamp or 0.0:f}"
+        us = (ns + 500) // 1000
+        return f"{us // 1_000_000}.{us % 1_000_000:06d}"
+
     def on_message_received(self, msg: can.Message) -> None:
-        if not (msg.is_error_frame or (msg.is_remote_frame and msg.dlc)):
-            super().on_message_received(msg)
-            return
-        if self.last_timestamp is None:
-            self.last_timestamp = msg.timestamp or 0.0
-        # Same clamping rule as the base class: never go back in time.
-        ts = self.last_timestamp if (msg.timestamp is None or msg.timestamp < self.last_timestamp) \
-            else msg.timestamp
         channel = msg.channel if msg.channel is not None else self.channel
         if isinstance(channel, int) or (isinstance(channel, str) and channel.isdigit()):
             channel = f"can{channel}"
+        head = f"({self._stamp(msg)}) {channel} "
         if msg.is_error_frame:
             can_id = CAN_ERR_FLAG | CAN_ERR_BUSERROR | (msg.arbitration_id & CAN_ERR_MASK)
-            line = f"({ts:f}) {channel} {can_id:08X}#{bytes(msg.data).hex().upper()}\n"
-        else:
-            ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id \
-                else f"{msg.arbitration_id:03X}"
-            line = f"({ts:f}) {channel} {ident}#R{msg.dlc} {'R' if msg.is_rx else 'T'}\n"
-        self.file.write(line)
+            self.file.write(f"{head}{can_id:08X}#{bytes(msg.data).hex().upper()}\n")
+            return
+        ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id \
+            else f"{msg.arbitration_id:03X}"
+        body = f"R{msg.dlc or ''}" if msg.is_remote_frame else bytes(msg.data).hex().upper()
+        self.file.write(f"{head}{ident}#{body} {'R' if msg.is_rx else 'T'}\n")
 
 
 class WholeSecondASCWriter(can.ASCWriter):

@@ -78,7 +78,7 @@ def test_decode_prints_signals_with_units(tmp_path, capsys):
     assert run_cli(["trace", str(path), "--decode"]) == 0
     out = capsys.readouterr().out
     assert "ACC2_POSITION z_pos=0.1234567 m roll_pos=-0.5 rad" in out
-    assert "SP_HEARTBEAT state=PreOperational toggle=0" in out
+    assert "SP_HEARTBEAT state=PreOperational reserved=0" in out
 
 
 def test_stats_bus_load_equals_sum_of_frame_bits(tmp_path, capsys):
