@@ -49,6 +49,8 @@ def read_trace(path: str | Path) -> Iterator[can.Message]:
     if suffix not in READABLE and suffix != ".gz":
         raise UsageError(f"unknown trace format {suffix or '(no extension)'!r} for {path}; "
                          f"readable: {' '.join(READABLE)}")
+    if path.is_dir():
+        raise UsageError(f"cannot read {path}: it is a directory")
     if not path.is_file():
         raise UsageError(f"cannot read {path}: no such file")
     try:
