@@ -43,6 +43,12 @@ class Primitive:
         """Contacts of the sphere (centre, radius) with this solid (empty if none)."""
         raise NotImplementedError
 
+    def clearance(self, x: float, y: float, z: float, r: float) -> float:
+        """A lower bound on how far the sphere centre may move (in any direction) before
+        `query` can report a contact; 0.0 when touching (or when a primitive cannot tell).
+        The plant skips the queries of candidates that cannot touch within it."""
+        return 0.0
+
     def signed_distance(self, x: float, y: float, z: float) -> float:
         """Signed distance of a point to the surface (negative inside)."""
         c = self.query(x, y, z, 0.0)
@@ -67,6 +73,11 @@ class Plane(Primitive):
         if pen <= 0.0:
             return []
         return [(pen, self.nx, self.ny, self.nz, self._key, 0.0)]
+
+    def clearance(self, x: float, y: float, z: float, r: float) -> float:
+        """How far the sphere centre may move (any direction) before touching (0: touching)."""
+        c = self.nx * x + self.ny * y + self.nz * z - self.d - r
+        return c if c > 0.0 else 0.0
 
 
 class Box(Primitive):
@@ -100,6 +111,16 @@ class Box(Primitive):
                  (z - lz, 0.0, 0.0, -1.0), (hz - z, 0.0, 0.0, 1.0))
         dmin, nx, ny, nz = min(faces)
         return [(r + dmin, nx, ny, nz, self._key, 0.0)]
+
+    def clearance(self, x: float, y: float, z: float, r: float) -> float:
+        """How far the sphere centre may move (any direction) before touching (0: touching)."""
+        lx, ly, lz = self.lo
+        hx, hy, hz = self.hi
+        dx = lx - x if x < lx else (x - hx if x > hx else 0.0)
+        dy = ly - y if y < ly else (y - hy if y > hy else 0.0)
+        dz = lz - z if z < lz else (z - hz if z > hz else 0.0)
+        c = math.sqrt(dx * dx + dy * dy + dz * dz) - r
+        return c if c > 0.0 else 0.0
 
 
 class _Axisymmetric(Primitive):
@@ -141,6 +162,28 @@ class _Axisymmetric(Primitive):
             if d2 < best[0]:
                 best = (d2, dr, dh)
         return best
+
+    def clearance(self, x: float, y: float, z: float, r: float) -> float:
+        """How far the sphere centre may move before touching: the distance of its meridian
+        point (rho, h) to the profile, and of the mirrored point (-rho, h) to the concave
+        segments, minus r (the map to (+-rho, h) does not stretch distances)."""
+        ux, uy = x - self.cx, y - self.cy
+        rho = math.sqrt(ux * ux + uy * uy)
+        h = z - self.z0
+        if self._inside(rho, h):
+            return 0.0
+        best = self._closest(rho, h, False)[0]
+        for r0, h0, r1, h1, concave in self.segments:
+            if concave:
+                ex, ey = r1 - r0, h1 - h0
+                t = ((-rho - r0) * ex + (h - h0) * ey) / (ex * ex + ey * ey)
+                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                dr, dh = -rho - (r0 + t * ex), h - (h0 + t * ey)
+                d2 = dr * dr + dh * dh
+                if d2 < best:
+                    best = d2
+        c = math.sqrt(best) - r
+        return c if c > 0.0 else 0.0
 
     def query(self, x: float, y: float, z: float, r: float) -> list[Contact]:
         ux, uy = x - self.cx, y - self.cy
@@ -211,6 +254,84 @@ class Pin(_Axisymmetric):
                          (socket_radius_m, 0.0, radius_m, 0.0, False),
                          (radius_m, 0.0, radius_m, -length_m, False),
                          (radius_m, -length_m, 0.0, -length_m, False)]
+        self._l2c = socket_radius_m * socket_radius_m + self.depth * self.depth
+
+    def query(self, x: float, y: float, z: float, r: float) -> list[Contact]:
+        """`_Axisymmetric.query` with the four segments written out (the same arithmetic, so
+        the same results to the last bit): the hot path of a probe seated in a socket."""
+        ux, uy = x - self.cx, y - self.cy
+        rho = math.sqrt(ux * ux + uy * uy)
+        h = z - self.z0
+        if rho > 1e-12:
+            ex, ey = ux / rho, uy / rho
+        else:
+            ex, ey = 1.0, 0.0   # on the axis: any meridian, the two flanks cancel
+        rs = self.socket_radius
+        rp = self.radius
+        ln = self.length
+        dep = self.depth
+        # inside test (_inside, inlined)
+        inside = not (rho > rp or h > 0.0 or h < -ln) and not (
+            rho < rs and h > -dep + rho * dep / rs)
+        # nearest profile point (_closest over the four segments, written out)
+        # 0: cone (0, -dep) -> (rs, 0)
+        hd = h - (-dep)
+        t = ((rho - 0.0) * rs + hd * dep) / self._l2c
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        dr, dh = rho - (0.0 + t * rs), h - (-dep + t * dep)
+        d2 = dr * dr + dh * dh
+        # 1: head annulus (rs, 0) -> (rp, 0)
+        ea = rp - rs
+        t = ((rho - rs) * ea + h * 0.0) / (ea * ea)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        a = rho - (rs + t * ea)
+        b = h - (0.0 + t * 0.0)
+        e2 = a * a + b * b
+        if e2 < d2:
+            d2, dr, dh = e2, a, b
+        # 2: side (rp, 0) -> (rp, -ln); 3: bottom (rp, -ln) -> (0, -ln), only if nearer
+        a = rho - rp
+        if a * a < d2:
+            t = ((rho - rp) * 0.0 + h * -ln) / (ln * ln)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            a = rho - (rp + t * 0.0)
+            b = h - (0.0 + t * -ln)
+            e2 = a * a + b * b
+            if e2 < d2:
+                d2, dr, dh = e2, a, b
+        b = h - (-ln)
+        if b * b < d2:
+            t = ((rho - rp) * -rp + b * 0.0) / (rp * rp)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            a = rho - (rp + t * -rp)
+            b = h - (-ln + t * 0.0)
+            e2 = a * a + b * b
+            if e2 < d2:
+                d2, dr, dh = e2, a, b
+        out: list[Contact] = []
+        d = math.sqrt(d2)
+        if inside or d < r:
+            if d > 1e-15:
+                sgn = -1.0 if inside else 1.0
+                nr, nh = sgn * dr / d, sgn * dh / d
+            else:
+                nr, nh = 0.0, 1.0
+            pen = r + d if inside else r - d
+            out.append((pen, nr * ex, nr * ey, nh, self._keys[0], nr / max(rho, 1e-7)))
+        if inside:
+            return out
+        # far flank: the centre mirrored to -rho against the cone, on its open span
+        t = ((-rho - 0.0) * rs + hd * dep) / self._l2c
+        if 0.0 < t < 1.0:
+            drm, dhm = -rho - (0.0 + t * rs), h - (-dep + t * dep)
+            d2m = drm * drm + dhm * dhm
+            if d2m < r * r:
+                dm = math.sqrt(d2m)
+                if dm > 1e-15:
+                    nr, nh = drm / dm, dhm / dm
+                    out.append((r - dm, -nr * ex, -nr * ey, nh, self._keys[1],
+                                -nr / max(rho, 1e-7)))
+        return out
 
     def _inside(self, rho: float, h: float) -> bool:
         if rho > self.radius or h > 0.0 or h < -self.length:

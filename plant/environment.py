@@ -115,6 +115,44 @@ class Environment:
             out.append(p)
         return out, clear
 
+    def scan_hold(self, x: float, y: float, z: float, r: float,
+                  cutter: bool) -> tuple[list[Primitive], float, float]:
+        """`scan`, plus the hold: while the sphere centre moves by less than it in every
+        coordinate, the candidate list stays the same (the smallest margin of every
+        primitive, inside or outside its inflated box, to changing sides)."""
+        out = []
+        clear = math.inf
+        hold = math.inf
+        for nx, ny, nz, d, p, probe_only, n1 in self._planes:
+            if cutter and probe_only:
+                continue
+            s = nx * x + ny * y + nz * z - r
+            if s < d:
+                out.append(p)
+                s = (d - s) / n1
+                if s < hold:
+                    hold = s
+            else:
+                s = (s - d) / n1
+                if s < clear:
+                    clear = s
+        for x0, y0, z0, x1, y1, z1, p, probe_only in self._list:
+            if cutter and probe_only:
+                continue
+            if (x + r < x0 or x - r > x1 or y + r < y0 or y - r > y1
+                    or z + r < z0 or z - r > z1):
+                g = max(x0 - (x + r), (x - r) - x1, y0 - (y + r), (y - r) - y1,
+                        z0 - (z + r), (z - r) - z1)
+                if g < clear:
+                    clear = g
+                continue
+            g = min((x + r) - x0, x1 - (x - r), (y + r) - y0, y1 - (y - r), (z + r) - z0,
+                    z1 - (z - r))
+            if g < hold:
+                hold = g
+            out.append(p)
+        return out, clear, (clear if clear < hold else hold)
+
 
 def retractor(name: str = "retractor", centre_m: tuple[float, float, float] = (0.56, 0.0, 0.13),
               half_size_m: tuple[float, float, float] = (0.03, 0.002, 0.02)) -> Box:

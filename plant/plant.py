@@ -38,6 +38,8 @@ _sin = math.sin
 _cos = math.cos
 _tuple_new = tuple.__new__
 _NO_FREE = (0.0,) * 5 + (-1.0, 0.0, 0.0, 0.0, -1)  # no cached free-space cube (negative size)
+# no cached candidate list: (centre, hold, environment version, candidates, cutting, slots)
+_NO_CANDS = (0.0, 0.0, 0.0, -1.0, -1, [], False, [])
 
 
 def _solve3(a00: float, a01: float, a02: float, a10: float, a11: float, a12: float,
@@ -152,6 +154,9 @@ class Plant:
         self._amp_const = [(j.current_limit_a, j.amps_per_volt, j.torque_constant_nm_per_a,
                             j.transmission) for j in js[:5]]
         self._max_step_s = cfg.max_step_s
+        self._beta = cfg.sensor.damping_time_s
+        self._newton_tol2 = cfg.contact.newton_tol_m ** 2
+        self._newton_iterations = cfg.contact.newton_iterations
         self._noise: list[float] = []
         self._noise_i = 0
         lk = cfg.links
@@ -222,6 +227,7 @@ class Plant:
         self._dirty = False               # a non-free step may have left contact state
         # cached free-space cube (centre, half-width, environment version); none yet
         self._free = _NO_FREE
+        self._ccache = _NO_CANDS
         self._geom()
 
     def select_tool(self, name: str) -> None:
@@ -243,6 +249,7 @@ class Plant:
         self._delta = (0.0, 0.0, 0.0)
         self._cut_node = None
         self._free = _NO_FREE
+        self._ccache = _NO_CANDS
         self._dirty = True
         if hasattr(self, "_s"):
             self._geom()
@@ -606,7 +613,7 @@ class Plant:
         r = self._radius
         env = self.env
         cutter = self._tool.cutter
-        cands, clear = env.scan(p0x, p0y, p0z, r, cutter)
+        cands, clear, hold = env.scan_hold(p0x, p0y, p0z, r, cutter)
         bone = env.bone
         cutting = False
         if cutter and bone is not None:
@@ -617,12 +624,23 @@ class Plant:
                            or p0y - r - _CUT_LOOKAHEAD_M > bb[4]
                            or p0z + r + _CUT_LOOKAHEAD_M < bb[2]
                            or p0z - r - _CUT_LOOKAHEAD_M > bb[5])
+            ra = r + _CUT_LOOKAHEAD_M
             if not cutting:
-                ra = r + _CUT_LOOKAHEAD_M
                 gap = max(bb[0] - (p0x + ra), (p0x - ra) - bb[3], bb[1] - (p0y + ra),
                           (p0y - ra) - bb[4], bb[2] - (p0z + ra), (p0z - ra) - bb[5])
                 if gap < clear:
                     clear = gap
+            else:
+                gap = min((p0x + ra) - bb[0], bb[3] - (p0x - ra), (p0y + ra) - bb[1],
+                          bb[4] - (p0y - ra), (p0z + ra) - bb[2], bb[5] - (p0z - ra))
+            if gap < hold:
+                hold = gap
+        if cands or cutting:
+            # The candidate list (and cutting) hold while the rigid tool point stays within
+            # `hold` of here (per coordinate); each candidate also gets a slot for the bound
+            # below which it cannot touch (`_contact_forces` skips its query while it holds).
+            self._ccache = (p0x, p0y, p0z, hold - _CLEAR_SAFETY_M, env.version, cands,
+                            cutting, [[p, 0.0, 0.0, 0.0, -1.0] for p in cands])
         if cands or cutting or self._ext_on:
             self._free = _NO_FREE
         else:
@@ -680,7 +698,18 @@ class Plant:
             p0x = l1 * c1 + l2 * c12 + rtx
             p0y = l1 * s1 + l2 * s12 + rty
             p0z = q2 + rtz
-            cands, cutting = self._scan(p0x, p0y, p0z)
+            cc = self._ccache
+            ax = p0x - cc[0]
+            ay = p0y - cc[1]
+            az = p0z - cc[2]
+            hl = cc[3]
+            if (-hl < ax < hl and -hl < ay < hl and -hl < az < hl
+                    and cc[4] == self.env.version):
+                cands = cc[5]             # the same list the query would return
+                cutting = cc[6]
+                self._free = _NO_FREE
+            else:
+                cands, cutting = self._scan(p0x, p0y, p0z)
             rig = self._rig
             active = cands or self._hand_on or cutting or rig[0] or rig[1] or rig[2]
         if active:
@@ -844,34 +873,57 @@ class Plant:
         # Structural damping of sensor + tool, stiffness-proportional (D = beta K): with
         # implicit Euler the balance K d + D (d - d_old)/h = F becomes
         # (1 + g) d = C F + g d_old,  g = beta / h.
-        gam = self.cfg.sensor.damping_time_s / h
+        gam = self._beta / h
         ox, oy, oz = gam * dx, gam * dy, gam * dz
         g1 = 1.0 + gam
         anchors = self._anchors
-        new_anchors: dict[str, list] = {}
+        # one slot per candidate: [primitive, point, squared clearance there]; a candidate
+        # whose query came back empty is not asked again while the tool point stays inside
+        # that ball (its query would return nothing: bit-identical to asking)
+        slots = self._ccache[7] if cands else ()
         contacts: list = []
+        slide: list = []
         fx = fy = fz = 0.0
-        tol = self.cfg.contact.newton_tol_m
-        for _ in range(self.cfg.contact.newton_iterations):
+        tol2 = self._newton_tol2
+        niter = self._newton_iterations
+        it = 0
+        while True:
+            it += 1
             px, py, pz = p0x + dx, p0y + dy, p0z + dz
             contacts = []
-            for prim in cands:
-                for cinfo in prim.query(px, py, pz, r):
-                    contacts.append((cinfo, prim.material))
+            for slot in slots:
+                c2 = slot[4]
+                if c2 > 0.0:
+                    ax, ay, az = px - slot[1], py - slot[2], pz - slot[3]
+                    if ax * ax + ay * ay + az * az < c2:
+                        continue
+                prim = slot[0]
+                found = prim.query(px, py, pz, r)
+                if found:
+                    slot[4] = -1.0
+                    mat = prim.material
+                    name = prim.name
+                    for cinfo in found:
+                        contacts.append((cinfo, mat, name))
+                else:
+                    c = prim.clearance(px, py, pz, r) * (1.0 - 1e-9) - 1e-12
+                    slot[1], slot[2], slot[3], slot[4] = px, py, pz, c * c if c > 0.0 else -1.0
             fx = fy = fz = 0.0
             k00 = k01 = k02 = k11 = k12 = k22 = 0.0
-            new_anchors = {}
-            for (pen, nx, ny, nz, key, kaz), mat in contacts:
+            slide = []
+            for (pen, nx, ny, nz, _key, kaz), mat, mat_key in contacts:
                 kn = mat.stiffness_n_per_m
                 fn = kn * pen
                 fx += fn * nx
                 fy += fn * ny
                 fz += fn * nz
-                k00 += kn * nx * nx
-                k01 += kn * nx * ny
-                k02 += kn * nx * nz
-                k11 += kn * ny * ny
-                k12 += kn * ny * nz
+                kx_ = kn * nx
+                k00 += kx_ * nx
+                k01 += kx_ * ny
+                k02 += kx_ * nz
+                ky_ = kn * ny
+                k11 += ky_ * ny
+                k12 += ky_ * nz
                 k22 += kn * nz * nz
                 if kaz:
                     # Geometric stiffness of a normal that turns with the azimuth
@@ -884,15 +936,16 @@ class Plant:
                         k11 += kg * nx * nx
                 a = None
                 best = 0.7       # normals within ~45 degrees are the same contact
-                for anx, any_, anz, apt in anchors.get(mat_key := key.split(":")[0], ()):
+                for anx, any_, anz, apt in anchors.get(mat_key, ()):
                     dot = anx * nx + any_ * ny + anz * nz
                     if dot > best:
                         best, a = dot, apt
                 if a is None:
-                    a = (px, py, pz)
-                ex, ey, ez = px - a[0], py - a[1], pz - a[2]
-                en = ex * nx + ey * ny + ez * nz
-                ex, ey, ez = ex - en * nx, ey - en * ny, ez - en * nz
+                    ex = ey = ez = 0.0
+                else:
+                    ex, ey, ez = px - a[0], py - a[1], pz - a[2]
+                    en = ex * nx + ey * ny + ez * nz
+                    ex, ey, ez = ex - en * nx, ey - en * ny, ez - en * nz
                 kt = mat.tangential_n_per_m
                 et = math.sqrt(ex * ex + ey * ey + ez * ez)
                 cap = mat.friction * fn
@@ -910,13 +963,12 @@ class Plant:
                 k01 -= kts * nx * ny
                 k02 -= kts * nx * nz
                 k12 -= kts * ny * nz
-                new_anchors.setdefault(mat_key, []).append(
-                    (nx, ny, nz, (px - ex * s, py - ey * s, pz - ez * s)))
+                slide.append((mat_key, nx, ny, nz, ex * s, ey * s, ez * s))
             tx_, ty_, tz_ = fx + fsx, fy + fsy, fz + fsz
             gx = g1 * dx - (c00 * tx_ + c01 * ty_ + c02 * tz_) - ox
             gy = g1 * dy - (c01 * tx_ + c11 * ty_ + c12 * tz_) - oy
             gz = g1 * dz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
-            if gx * gx + gy * gy + gz * gz < tol * tol:
+            if gx * gx + gy * gy + gz * gz < tol2:
                 break
             # Newton: ((1 + g) I + C K) step = -residual   (not symmetric)
             sx, sy, sz = _solve3(
@@ -928,12 +980,19 @@ class Plant:
                 g1 + c02 * k02 + c12 * k12 + c22 * k22,
                 -gx, -gy, -gz)
             dx, dy, dz = dx + sx, dy + sy, dz + sz
+            if it >= niter:
+                break
+        # friction anchors of the last evaluation (at px, py, pz)
+        new_anchors: dict[str, list] = {}
+        for mat_key, nx, ny, nz, ex, ey, ez in slide:
+            new_anchors.setdefault(mat_key, []).append(
+                (nx, ny, nz, (px - ex, py - ey, pz - ez)))
         self._delta = (dx, dy, dz)
         self._anchors = new_anchors
         # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
         # zero at zero penetration so there is no force jump at impact.
         recs = []
-        for (pen, nx, ny, nz, key, _), mat in contacts:
+        for (pen, nx, ny, nz, key, _), mat, _name in contacts:
             fn = mat.stiffness_n_per_m * pen
             vin = -(vtx * nx + vty * ny + vtz * nz)
             fd = fn * mat.damping_s_per_m * vin
