@@ -32,6 +32,7 @@ from plant.sensors import rotation_xyz, tool_compliance_flange
 _CUT_UPDATE_M = 5.0e-5     # re-evaluate burr engagement after this much burr travel
 _CUT_LOOKAHEAD_M = 5.0e-4  # engagement is sampled on a shell this far outside the burr
 _CLEAR_SAFETY_M = 1.0e-9   # rounding guard on the cached free-space clearance
+_HOLD_RADIUS_M = 1.0e-11   # a converged contact solve is linearised within this radius
 _NOISE_BLOCK = 512         # force-sensor noise drawn this many 6-samples at a time
 
 _sin = math.sin
@@ -228,6 +229,7 @@ class Plant:
         # cached free-space cube (centre, half-width, environment version); none yet
         self._free = _NO_FREE
         self._ccache = _NO_CANDS
+        self._lin = None
         self._geom()
 
     def select_tool(self, name: str) -> None:
@@ -250,6 +252,7 @@ class Plant:
         self._cut_node = None
         self._free = _NO_FREE
         self._ccache = _NO_CANDS
+        self._lin = None
         self._dirty = True
         if hasattr(self, "_s"):
             self._geom()
@@ -613,6 +616,7 @@ class Plant:
         r = self._radius
         env = self.env
         cutter = self._tool.cutter
+        self._lin = None
         cands, clear, hold = env.scan_hold(p0x, p0y, p0z, r, cutter)
         bone = env.bone
         cutting = False
@@ -737,6 +741,7 @@ class Plant:
                 if self._contacts or self._delta[0] or self._delta[1] or self._delta[2]:
                     self._contacts = []
                     self._anchors = {}
+                    self._lin = None
                     self._delta = (0.0, 0.0, 0.0)
                     self._fenv = self._ftot = self._fhand = (0.0, 0.0, 0.0)
                     self._cut_node = None
@@ -876,6 +881,13 @@ class Plant:
         gam = self._beta / h
         ox, oy, oz = gam * dx, gam * dy, gam * dz
         g1 = 1.0 + gam
+        tol2 = self._newton_tol2
+        lin = self._lin
+        if lin is not None and lin[0] is cands and not cutting:
+            out = self._held_contacts(lin, g1, ox, oy, oz, fsx, fsy, fsz, p0x, p0y, p0z, dx,
+                                      dy, dz, vtx, vty, vtz, fcx, fcy, fcz)
+            if out is not None:
+                return out
         anchors = self._anchors
         # one slot per candidate: [primitive, point, squared clearance there]; a candidate
         # whose query came back empty is not asked again while the tool point stays inside
@@ -884,9 +896,9 @@ class Plant:
         contacts: list = []
         slide: list = []
         fx = fy = fz = 0.0
-        tol2 = self._newton_tol2
         niter = self._newton_iterations
         it = 0
+        conv = False
         while True:
             it += 1
             px, py, pz = p0x + dx, p0y + dy, p0z + dz
@@ -907,7 +919,7 @@ class Plant:
                         contacts.append((cinfo, mat, name))
                 else:
                     c = prim.clearance(px, py, pz, r) * (1.0 - 1e-9) - 1e-12
-                    slot[1], slot[2], slot[3], slot[4] = px, py, pz, c * c if c > 0.0 else -1.0
+                    slot[1], slot[2], slot[3], slot[4] = px, py, pz, c * c if c > 0.0 else 0.0
             fx = fy = fz = 0.0
             k00 = k01 = k02 = k11 = k12 = k22 = 0.0
             slide = []
@@ -969,6 +981,7 @@ class Plant:
             gy = g1 * dy - (c01 * tx_ + c11 * ty_ + c12 * tz_) - oy
             gz = g1 * dz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
             if gx * gx + gy * gy + gz * gz < tol2:
+                conv = True
                 break
             # Newton: ((1 + g) I + C K) step = -residual   (not symmetric)
             sx, sy, sz = _solve3(
@@ -989,6 +1002,10 @@ class Plant:
                 (nx, ny, nz, (px - ex, py - ey, pz - ez)))
         self._delta = (dx, dy, dz)
         self._anchors = new_anchors
+        self._lin = None
+        if conv and contacts and not cutting:
+            self._lin = self._hold_model(cands, slots, contacts, slide, px, py, pz, fx, fy, fz,
+                                         (k00, k01, k02, k11, k12, k22))
         # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
         # zero at zero penetration so there is no force jump at impact.
         recs = []
@@ -1007,6 +1024,92 @@ class Plant:
         ex_, ey_, ez_ = fx + kx, fy + ky, fz + kz
         self._fenv = (ex_, ey_, ez_)
         self._ftot = (ex_ + fcx, ey_ + fcy, ez_ + fcz)
+        return self._ftot
+
+    def _hold_model(self, cands: list, slots, contacts: list, slide: list, px: float,
+                    py: float, pz: float, fx: float, fy: float, fz: float,
+                    k: tuple[float, ...]) -> tuple | None:
+        """The contact law linearised at a converged tool point, or None if it may not be.
+
+        Within `_HOLD_RADIUS_M` of that point the contact set cannot change (every active
+        contact is deeper than twice the radius, every other candidate is farther than its
+        clearance bound) and every contact sticks with margin, so the contact force is the
+        smooth function F(p) = F_e - K (p - p_e) up to second-order terms (curvature x the
+        radius squared: below 1e-11 of the Newton tolerance's force for the sharpest cone
+        contact the geometry allows).
+        """
+        rho = _HOLD_RADIUS_M
+        for slot in slots:
+            c2 = slot[4]
+            if c2 == 0.0:
+                return None               # touching its boundary without a contact
+            if c2 > 0.0:
+                ax, ay, az = px - slot[1], py - slot[2], pz - slot[3]
+                if math.sqrt(c2) - math.sqrt(ax * ax + ay * ay + az * az) <= rho:
+                    return None
+        recs = []
+        for ((pen, nx, ny, nz, key, _), mat, _name), sl in zip(contacts, slide, strict=True):
+            if pen <= 2.0 * rho:
+                return None
+            et = math.sqrt(sl[4] * sl[4] + sl[5] * sl[5] + sl[6] * sl[6])
+            kt = mat.tangential_n_per_m
+            if kt * (et + rho) >= mat.friction * mat.stiffness_n_per_m * (pen - rho):
+                return None               # sliding, or near it
+            recs.append((key, pen, nx, ny, nz, mat.stiffness_n_per_m, mat.damping_s_per_m))
+        return (cands, px, py, pz, fx, fy, fz, *k, recs)
+
+    def _held_contacts(self, lin: tuple, g1: float, ox: float, oy: float, oz: float,
+                       fsx: float, fsy: float, fsz: float, p0x: float, p0y: float,
+                       p0z: float, dx: float, dy: float, dz: float, vtx: float, vty: float,
+                       vtz: float, fcx: float, fcy: float,
+                       fcz: float) -> tuple[float, float, float] | None:
+        """The quasi-static tool solve on the linearised contact law of `_hold_model` (the
+        same Newton iteration and tolerance); None when the tool point leaves its radius."""
+        (_, pex, pey, pez, fex, fey, fez, k00, k01, k02, k11, k12, k22, recs0) = lin
+        c00, c01, c02, c11, c12, c22 = self._cbase
+        rho2 = _HOLD_RADIUS_M * _HOLD_RADIUS_M
+        for _ in range(2):
+            ax, ay, az = p0x + dx - pex, p0y + dy - pey, p0z + dz - pez
+            if ax * ax + ay * ay + az * az >= rho2:
+                return None
+            fx = fex - (k00 * ax + k01 * ay + k02 * az)
+            fy = fey - (k01 * ax + k11 * ay + k12 * az)
+            fz = fez - (k02 * ax + k12 * ay + k22 * az)
+            tx_, ty_, tz_ = fx + fsx, fy + fsy, fz + fsz
+            gx = g1 * dx - (c00 * tx_ + c01 * ty_ + c02 * tz_) - ox
+            gy = g1 * dy - (c01 * tx_ + c11 * ty_ + c12 * tz_) - oy
+            gz = g1 * dz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
+            if gx * gx + gy * gy + gz * gz < self._newton_tol2:
+                break
+            # exact for the linear law: the next pass only re-checks the radius
+            sx, sy, sz = _solve3(
+                g1 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
+                c00 * k02 + c01 * k12 + c02 * k22,
+                c01 * k00 + c11 * k01 + c12 * k02, g1 + c01 * k01 + c11 * k11 + c12 * k12,
+                c01 * k02 + c11 * k12 + c12 * k22,
+                c02 * k00 + c12 * k01 + c22 * k02, c02 * k01 + c12 * k11 + c22 * k12,
+                g1 + c02 * k02 + c12 * k12 + c22 * k22,
+                -gx, -gy, -gz)
+            dx, dy, dz = dx + sx, dy + sy, dz + sz
+        else:
+            return None
+        self._delta = (dx, dy, dz)
+        px, py, pz = p0x + dx, p0y + dy, p0z + dz
+        recs = []
+        for key, pen, nx, ny, nz, kn, damp in recs0:
+            pen -= nx * ax + ny * ay + nz * az
+            fn = kn * pen
+            vin = -(vtx * nx + vty * ny + vtz * nz)
+            fd = fn * damp * vin
+            if fd < -fn:
+                fd = -fn
+            fx += fd * nx
+            fy += fd * ny
+            fz += fd * nz
+            recs.append((key, pen, nx, ny, nz, px, py, pz, fn + fd))
+        self._contacts = recs
+        self._fenv = (fx, fy, fz)
+        self._ftot = (fx + fcx, fy + fcy, fz + fcz)
         return self._ftot
 
     def _cutting(self, h: float, p0x: float, p0y: float, p0z: float, vtx: float, vty: float,
