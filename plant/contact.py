@@ -254,29 +254,27 @@ class Pin(_Axisymmetric):
                          (socket_radius_m, 0.0, radius_m, 0.0, False),
                          (radius_m, 0.0, radius_m, -length_m, False),
                          (radius_m, -length_m, 0.0, -length_m, False)]
-        self._l2c = socket_radius_m * socket_radius_m + self.depth * self.depth
+        self._pc = (self.cx, self.cy, self.z0, socket_radius_m, radius_m, length_m, self.depth,
+                    socket_radius_m * socket_radius_m + self.depth * self.depth)
 
     def query(self, x: float, y: float, z: float, r: float) -> list[Contact]:
         """`_Axisymmetric.query` with the four segments written out (the same arithmetic, so
         the same results to the last bit): the hot path of a probe seated in a socket."""
-        ux, uy = x - self.cx, y - self.cy
+        cx, cy, z0, rs, rp, ln, dep, l2c = self._pc
+        ux, uy = x - cx, y - cy
         rho = math.sqrt(ux * ux + uy * uy)
-        h = z - self.z0
+        h = z - z0
         if rho > 1e-12:
             ex, ey = ux / rho, uy / rho
         else:
             ex, ey = 1.0, 0.0   # on the axis: any meridian, the two flanks cancel
-        rs = self.socket_radius
-        rp = self.radius
-        ln = self.length
-        dep = self.depth
         # inside test (_inside, inlined)
         inside = not (rho > rp or h > 0.0 or h < -ln) and not (
             rho < rs and h > -dep + rho * dep / rs)
         # nearest profile point (_closest over the four segments, written out)
         # 0: cone (0, -dep) -> (rs, 0)
         hd = h - (-dep)
-        t = ((rho - 0.0) * rs + hd * dep) / self._l2c
+        t = ((rho - 0.0) * rs + hd * dep) / l2c
         t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
         dr, dh = rho - (0.0 + t * rs), h - (-dep + t * dep)
         d2 = dr * dr + dh * dh
@@ -321,7 +319,7 @@ class Pin(_Axisymmetric):
         if inside:
             return out
         # far flank: the centre mirrored to -rho against the cone, on its open span
-        t = ((-rho - 0.0) * rs + hd * dep) / self._l2c
+        t = ((-rho - 0.0) * rs + hd * dep) / l2c
         if 0.0 < t < 1.0:
             drm, dhm = -rho - (0.0 + t * rs), h - (-dep + t * dep)
             d2m = drm * drm + dhm * dhm

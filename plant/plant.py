@@ -33,6 +33,7 @@ _CUT_UPDATE_M = 5.0e-5     # re-evaluate burr engagement after this much burr tr
 _CUT_LOOKAHEAD_M = 5.0e-4  # engagement is sampled on a shell this far outside the burr
 _CLEAR_SAFETY_M = 1.0e-9   # rounding guard on the cached free-space clearance
 _HOLD_RADIUS_M = 1.0e-11   # a converged contact solve is linearised within this radius
+_HOLD_RADIUS2 = _HOLD_RADIUS_M * _HOLD_RADIUS_M
 _NOISE_BLOCK = 512         # force-sensor noise drawn this many 6-samples at a time
 
 _sin = math.sin
@@ -849,7 +850,13 @@ class Plant:
 
         Also updates the tool deflection, friction anchors and contact records.
         """
-        c00, c01, c02, c11, c12, c22 = self._compliance_base(phi, pitch)
+        key = self._rcache_key
+        dphi = phi - key[0]
+        dpit = pitch - key[1]
+        if ((dphi if dphi >= 0.0 else -dphi) + (dpit if dpit >= 0.0 else -dpit) < 1e-3):
+            c00, c01, c02, c11, c12, c22 = self._cbase     # _compliance_base, cached
+        else:
+            c00, c01, c02, c11, c12, c22 = self._compliance_base(phi, pitch)
         # Constant-in-the-solve loads: rig, hand (evaluated at the previous tip) and cutting.
         fcx, fcy, fcz = self._rig
         if self._hand_on:
@@ -884,10 +891,49 @@ class Plant:
         tol2 = self._newton_tol2
         lin = self._lin
         if lin is not None and lin[0] is cands and not cutting:
-            out = self._held_contacts(lin, g1, ox, oy, oz, fsx, fsy, fsz, p0x, p0y, p0z, dx,
-                                      dy, dz, vtx, vty, vtz, fcx, fcy, fcz)
-            if out is not None:
-                return out
+            # the quasi-static solve on the contact law linearised by `_hold_model` (the same
+            # Newton iteration and tolerance), while the tool point stays within its radius
+            (_, pex, pey, pez, fex, fey, fez, k00, k01, k02, k11, k12, k22, recs0) = lin
+            hx, hy, hz = dx, dy, dz
+            for _ in range(2):
+                ax, ay, az = p0x + hx - pex, p0y + hy - pey, p0z + hz - pez
+                if ax * ax + ay * ay + az * az >= _HOLD_RADIUS2:
+                    break
+                fx = fex - (k00 * ax + k01 * ay + k02 * az)
+                fy = fey - (k01 * ax + k11 * ay + k12 * az)
+                fz = fez - (k02 * ax + k12 * ay + k22 * az)
+                tx_, ty_, tz_ = fx + fsx, fy + fsy, fz + fsz
+                gx = g1 * hx - (c00 * tx_ + c01 * ty_ + c02 * tz_) - ox
+                gy = g1 * hy - (c01 * tx_ + c11 * ty_ + c12 * tz_) - oy
+                gz = g1 * hz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
+                if gx * gx + gy * gy + gz * gz < tol2:
+                    self._delta = (hx, hy, hz)
+                    px, py, pz = p0x + hx, p0y + hy, p0z + hz
+                    recs = []
+                    for key, pen, nx, ny, nz, kn, damp in recs0:
+                        pen -= nx * ax + ny * ay + nz * az
+                        fn = kn * pen
+                        fd = -fn * damp * (vtx * nx + vty * ny + vtz * nz)
+                        if fd < -fn:
+                            fd = -fn
+                        fx += fd * nx
+                        fy += fd * ny
+                        fz += fd * nz
+                        recs.append((key, pen, nx, ny, nz, px, py, pz, fn + fd))
+                    self._contacts = recs
+                    self._fenv = (fx, fy, fz)
+                    self._ftot = ftot = (fx + fcx, fy + fcy, fz + fcz)
+                    return ftot
+                # exact for the linear law: the next pass only re-checks the radius
+                sx, sy, sz = _solve3(
+                    g1 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
+                    c00 * k02 + c01 * k12 + c02 * k22,
+                    c01 * k00 + c11 * k01 + c12 * k02, g1 + c01 * k01 + c11 * k11 + c12 * k12,
+                    c01 * k02 + c11 * k12 + c12 * k22,
+                    c02 * k00 + c12 * k01 + c22 * k02, c02 * k01 + c12 * k11 + c22 * k12,
+                    g1 + c02 * k02 + c12 * k12 + c22 * k22,
+                    -gx, -gy, -gz)
+                hx, hy, hz = hx + sx, hy + sy, hz + sz
         anchors = self._anchors
         # one slot per candidate: [primitive, point, squared clearance there]; a candidate
         # whose query came back empty is not asked again while the tool point stays inside
@@ -1003,7 +1049,9 @@ class Plant:
         self._delta = (dx, dy, dz)
         self._anchors = new_anchors
         self._lin = None
-        if conv and contacts and not cutting:
+        # (not while moving: the next step would leave the radius anyway)
+        if (conv and contacts and not cutting
+                and (vtx * vtx + vty * vty + vtz * vtz) * h * h < _HOLD_RADIUS_M ** 2):
             self._lin = self._hold_model(cands, slots, contacts, slide, px, py, pz, fx, fy, fz,
                                          (k00, k01, k02, k11, k12, k22))
         # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
@@ -1034,9 +1082,9 @@ class Plant:
         Within `_HOLD_RADIUS_M` of that point the contact set cannot change (every active
         contact is deeper than twice the radius, every other candidate is farther than its
         clearance bound) and every contact sticks with margin, so the contact force is the
-        smooth function F(p) = F_e - K (p - p_e) up to second-order terms (curvature x the
-        radius squared: below 1e-11 of the Newton tolerance's force for the sharpest cone
-        contact the geometry allows).
+        smooth function F(p) = F_e - K (p - p_e) up to second-order terms: force x curvature
+        / rho x radius^2, about 1e-5 N (1e-10 m of tool deflection, a tenth of the Newton
+        tolerance) even at the 1e-7 m clamp of the cone's azimuthal curvature.
         """
         rho = _HOLD_RADIUS_M
         for slot in slots:
@@ -1057,60 +1105,6 @@ class Plant:
                 return None               # sliding, or near it
             recs.append((key, pen, nx, ny, nz, mat.stiffness_n_per_m, mat.damping_s_per_m))
         return (cands, px, py, pz, fx, fy, fz, *k, recs)
-
-    def _held_contacts(self, lin: tuple, g1: float, ox: float, oy: float, oz: float,
-                       fsx: float, fsy: float, fsz: float, p0x: float, p0y: float,
-                       p0z: float, dx: float, dy: float, dz: float, vtx: float, vty: float,
-                       vtz: float, fcx: float, fcy: float,
-                       fcz: float) -> tuple[float, float, float] | None:
-        """The quasi-static tool solve on the linearised contact law of `_hold_model` (the
-        same Newton iteration and tolerance); None when the tool point leaves its radius."""
-        (_, pex, pey, pez, fex, fey, fez, k00, k01, k02, k11, k12, k22, recs0) = lin
-        c00, c01, c02, c11, c12, c22 = self._cbase
-        rho2 = _HOLD_RADIUS_M * _HOLD_RADIUS_M
-        for _ in range(2):
-            ax, ay, az = p0x + dx - pex, p0y + dy - pey, p0z + dz - pez
-            if ax * ax + ay * ay + az * az >= rho2:
-                return None
-            fx = fex - (k00 * ax + k01 * ay + k02 * az)
-            fy = fey - (k01 * ax + k11 * ay + k12 * az)
-            fz = fez - (k02 * ax + k12 * ay + k22 * az)
-            tx_, ty_, tz_ = fx + fsx, fy + fsy, fz + fsz
-            gx = g1 * dx - (c00 * tx_ + c01 * ty_ + c02 * tz_) - ox
-            gy = g1 * dy - (c01 * tx_ + c11 * ty_ + c12 * tz_) - oy
-            gz = g1 * dz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
-            if gx * gx + gy * gy + gz * gz < self._newton_tol2:
-                break
-            # exact for the linear law: the next pass only re-checks the radius
-            sx, sy, sz = _solve3(
-                g1 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
-                c00 * k02 + c01 * k12 + c02 * k22,
-                c01 * k00 + c11 * k01 + c12 * k02, g1 + c01 * k01 + c11 * k11 + c12 * k12,
-                c01 * k02 + c11 * k12 + c12 * k22,
-                c02 * k00 + c12 * k01 + c22 * k02, c02 * k01 + c12 * k11 + c22 * k12,
-                g1 + c02 * k02 + c12 * k12 + c22 * k22,
-                -gx, -gy, -gz)
-            dx, dy, dz = dx + sx, dy + sy, dz + sz
-        else:
-            return None
-        self._delta = (dx, dy, dz)
-        px, py, pz = p0x + dx, p0y + dy, p0z + dz
-        recs = []
-        for key, pen, nx, ny, nz, kn, damp in recs0:
-            pen -= nx * ax + ny * ay + nz * az
-            fn = kn * pen
-            vin = -(vtx * nx + vty * ny + vtz * nz)
-            fd = fn * damp * vin
-            if fd < -fn:
-                fd = -fn
-            fx += fd * nx
-            fy += fd * ny
-            fz += fd * nz
-            recs.append((key, pen, nx, ny, nz, px, py, pz, fn + fd))
-        self._contacts = recs
-        self._fenv = (fx, fy, fz)
-        self._ftot = (fx + fcx, fy + fcy, fz + fcz)
-        return self._ftot
 
     def _cutting(self, h: float, p0x: float, p0y: float, p0z: float, vtx: float, vty: float,
                  vtz: float, cb: tuple[float, ...]) -> tuple[float, float, float]:
