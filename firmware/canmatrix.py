@@ -188,6 +188,11 @@ def _pos_signal(axis: str, start: int, suffix: str, comment: str) -> Signal:
                   unit=KIND_UNIT[kind], comment=comment)
 
 
+_POS_COMMENT = {"rot": "primary (motor) encoder, latched at SYNC",
+                "lin": "primary (motor) encoder, latched at SYNC",
+                "rpm": "commanded spindle speed at SYNC (no tachometer is wired)"}
+
+
 def _acc_msgs(node: int) -> list[MessageDef]:
     name = NODE_NAMES[node]
     (a0, k0), (a1, k1) = ACC_CHANNELS[node]
@@ -206,8 +211,8 @@ def _acc_msgs(node: int) -> list[MessageDef]:
             comment="RPDO2: amplifier enables, sent on change"),
         MessageDef(
             f"{name}_POSITION", TPDO_BASE[0] + node, 8, name, ("PC", "SP"),
-            (_pos_signal(a0, 0, "pos", "primary (motor) encoder, latched at SYNC"),
-             _pos_signal(a1, 32, "pos", "primary (motor) encoder, latched at SYNC")),
+            (_pos_signal(a0, 0, "pos", _POS_COMMENT[k0]),
+             _pos_signal(a1, 32, "pos", _POS_COMMENT[k1])),
             cycle_time_ms=18, comment="TPDO1: synchronous, positions latched at SYNC"),
         MessageDef(
             f"{name}_STATUS", TPDO_BASE[1] + node, 8, name, ("PC",),
