@@ -16,6 +16,7 @@ Messages arrive in time order (the bus hands them over at their end of frame).
 from __future__ import annotations
 
 import math
+from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -85,6 +86,27 @@ class WholeSecondASCWriter(can.ASCWriter):
             self.log_event("measurement starts at the whole second before the first frame",
                            float(math.floor(msg.timestamp)))
         super().on_message_received(msg)
+
+    def stop(self) -> None:
+        """Close, then date the header by the measurement, not by the wall clock.
+
+        python-can writes `date` from the time the file was opened and `Begin Triggerblock`
+        in local time; both are rewritten from the first frame's time in UTC, so the same run
+        gives the same bytes anywhere."""
+        name = getattr(self.file, "name", None)
+        started = self.started if self.header_written else None
+        super().stop()
+        if not isinstance(name, str) or started is None:
+            return
+        stamp = self._format_header_datetime(datetime.fromtimestamp(started, UTC))
+        path = Path(name)
+        lines = path.read_text().split("\n")
+        for i, line in enumerate(lines[:8]):
+            if line.startswith("date "):
+                lines[i] = f"date {stamp}"
+            elif line.startswith("Begin Triggerblock "):
+                lines[i] = f"Begin Triggerblock {stamp}"
+        path.write_text("\n".join(lines))
 
 
 def _open(path: Path, suffix: str, **kwargs: Any) -> MessageWriter:

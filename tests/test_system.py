@@ -282,3 +282,12 @@ def test_tshark_names_the_canopen_frames_of_a_real_run(tmp_path):
     assert len(out.splitlines()) == n_log
     for name in ("NMT", "SYNC", "PDO1 (tx)", "Boot-up"):
         assert name in out, name
+
+
+@pytest.mark.parametrize("fmt", ["log", "pcap", "asc", "blf", "csv"])
+def test_every_trace_format_is_byte_identical_for_the_same_seed(tmp_path, fmt):
+    spec = RunSpec("move", seed=3, max_sim_s=0.3)
+    execute(spec, tmp_path / "a", trace_formats=(fmt,))
+    execute(spec, tmp_path / "b", trace_formats=(fmt,))
+    assert (tmp_path / "a" / f"trace.{fmt}").read_bytes() == \
+           (tmp_path / "b" / f"trace.{fmt}").read_bytes()
