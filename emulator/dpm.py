@@ -165,24 +165,10 @@ class DpmPort:
         self.accesses += n
 
     def sem_request(self, sem: int) -> bool:
-        mem = self._mem
-        t = mem._now()  # _next_slot(), inlined (1 kHz)
-        if t < self._busy_until:
-            t = self._busy_until
-        t += self.access_ns
-        self._busy_until = t
-        self.accesses += 1
-        return mem._sem_request(self.name, sem, t)
+        return self._mem._sem_request(self.name, sem, self._next_slot())
 
     def sem_release(self, sem: int) -> None:
-        mem = self._mem
-        t = mem._now()  # _next_slot(), inlined (1 kHz)
-        if t < self._busy_until:
-            t = self._busy_until
-        t += self.access_ns
-        self._busy_until = t
-        self.accesses += 1
-        mem._sem_release(self.name, sem, t)
+        self._mem._sem_release(self.name, sem, self._next_slot())
 
     @property
     def busy_until_ns(self) -> int:

@@ -86,38 +86,11 @@ class Environment:
             out.append(p)
         return out
 
-    def scan(self, x: float, y: float, z: float, r: float,
-             cutter: bool) -> tuple[list[Primitive], float]:
-        """`candidates`, plus the clearance: while the sphere centre moves by less than it in
-        every coordinate, the candidate list stays empty (meaningful only when it is empty)."""
-        out = []
-        clear = math.inf
-        for nx, ny, nz, d, p, probe_only, n1 in self._planes:
-            if cutter and probe_only:
-                continue
-            s = nx * x + ny * y + nz * z - r
-            if s < d:
-                out.append(p)
-            else:
-                s = (s - d) / n1
-                if s < clear:
-                    clear = s
-        for x0, y0, z0, x1, y1, z1, p, probe_only in self._list:
-            if cutter and probe_only:
-                continue
-            if (x + r < x0 or x - r > x1 or y + r < y0 or y - r > y1
-                    or z + r < z0 or z - r > z1):
-                g = max(x0 - (x + r), (x - r) - x1, y0 - (y + r), (y - r) - y1,
-                        z0 - (z + r), (z - r) - z1)
-                if g < clear:
-                    clear = g
-                continue
-            out.append(p)
-        return out, clear
-
     def scan_hold(self, x: float, y: float, z: float, r: float,
                   cutter: bool) -> tuple[list[Primitive], float, float]:
-        """`scan`, plus the hold: while the sphere centre moves by less than it in every
+        """Candidates near the sphere, the clearance (while the sphere centre moves by less
+        than it in every coordinate the candidate list stays empty; meaningful only when it
+        is empty), and the hold: while the sphere centre moves by less than it in every
         coordinate, the candidate list stays the same (the smallest margin of every
         primitive, inside or outside its inflated box, to changing sides)."""
         out = []
