@@ -22,6 +22,23 @@ INF = float("inf")
 Contact = tuple[float, float, float, float, str, float]
 
 
+def _near_contact(inside: bool, d2: float, dr: float, dh: float, r: float, ex: float,
+                  ey: float, rho: float, key: str) -> Contact | None:
+    """The contact of a sphere (radius r) with the near side of an axisymmetric surface, from
+    the closest surface point at (dr, dh) in the meridian plane, squared distance d2; None if
+    the sphere does not touch it.  (ex, ey) is the meridian's horizontal direction."""
+    d = math.sqrt(d2)
+    if not (inside or d < r):
+        return None
+    if d > 1e-15:
+        sgn = -1.0 if inside else 1.0
+        nr, nh = sgn * dr / d, sgn * dh / d
+    else:
+        nr, nh = 0.0, 1.0
+    pen = r + d if inside else r - d
+    return (pen, nr * ex, nr * ey, nh, key, nr / max(rho, 1e-7))
+
+
 @dataclass
 class Material:
     """Penalty contact law of a primitive's surface."""
@@ -196,15 +213,9 @@ class _Axisymmetric(Primitive):
         out: list[Contact] = []
         inside = self._inside(rho, h)
         d2, dr, dh = self._closest(rho, h, False)
-        d = math.sqrt(d2)
-        if inside or d < r:
-            if d > 1e-15:
-                sgn = -1.0 if inside else 1.0
-                nr, nh = sgn * dr / d, sgn * dh / d
-            else:
-                nr, nh = 0.0, 1.0
-            pen = r + d if inside else r - d
-            out.append((pen, nr * ex, nr * ey, nh, self._keys[0], nr / max(rho, 1e-7)))
+        near = _near_contact(inside, d2, dr, dh, r, ex, ey, rho, self._keys[0])
+        if near is not None:
+            out.append(near)
         # Far flank of a concave feature (the centre mirrored to -rho).
         d2m, drm, dhm = self._closest(-rho, h, True)
         if d2m < r * r and not inside:
@@ -307,15 +318,9 @@ class Pin(_Axisymmetric):
             if e2 < d2:
                 d2, dr, dh = e2, a, b
         out: list[Contact] = []
-        d = math.sqrt(d2)
-        if inside or d < r:
-            if d > 1e-15:
-                sgn = -1.0 if inside else 1.0
-                nr, nh = sgn * dr / d, sgn * dh / d
-            else:
-                nr, nh = 0.0, 1.0
-            pen = r + d if inside else r - d
-            out.append((pen, nr * ex, nr * ey, nh, self._keys[0], nr / max(rho, 1e-7)))
+        near = _near_contact(inside, d2, dr, dh, r, ex, ey, rho, self._keys[0])
+        if near is not None:
+            out.append(near)
         if inside:
             return out
         # far flank: the centre mirrored to -rho against the cone, on its open span
