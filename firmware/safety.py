@@ -5,13 +5,16 @@ Handlers
     on_sample(counts)        A/D-complete interrupt (1 kHz): scale, stop / pause / guard
                              monitor, publish the force block and status to the DPM
     on_frame(can_id, data)   NMT; SYNC: latch redundant encoders, send SP_ENC_A/B, SP_STATUS;
-                             ACCn_POSITION: cross-check against the redundant encoders
+                             ACCn_POSITION: cross-check against the redundant encoders;
+                             ACC heartbeats: consumer watchdogs
     on_tick()                not used (the A/D interrupt is the SP's periodic activity)
 
 The force stop threshold is the SP's own (configuration, never read from the PC): above it the
 SP drops the relay permit, which opens the motor power relay; the permit comes back only once
 the force is below the threshold again, and only the operator's power-on button then closes
 the relay.  The pause threshold and guarded-move threshold are written by the PC in the DPM.
+The other monitors (encoder cross-check, silent or lost ACC, lost SYNC, PC watchdog) are
+latched trips (`firmware.sp_monitors.TripLatches`); docs/safety.md lists them all.
 """
 
 from __future__ import annotations
@@ -42,12 +45,15 @@ from firmware.dpm_map import (
     STATUS_STOP,
 )
 from firmware.registers import wrap_delta32
+from firmware.sp_monitors import EncoderCheck, TripLatches
 
 LBF_N = 4.4482216152605  # newtons per pound-force
 
 EMCY_FORCE_STOP = 0xFF10
 EMCY_ENCODER_MISMATCH = 0xFF20
 EMCY_PC_WATCHDOG = 0xFF30
+EMCY_HEARTBEAT_LOST = 0xFF40
+EMCY_SYNC_LOST = 0xFF50
 
 _ACC_POS_AXES = {cm.TPDO_BASE[0] + n: tuple(a for a, k in cm.ACC_CHANNELS[n] if k != "rpm")
                  for n in cm.ACC_CHANNELS}
@@ -86,12 +92,16 @@ class SafetyConfig:
     pause_threshold_default_n: float = 10.0 * LBF_N
     redundant_counts_per_unit: tuple[float, ...] = (4 * 2000 * 10 / (2 * math.pi),) * 2 + (
         4 * 2000 / 0.005,) + (4 * 2000 * 10 / (2 * math.pi),) * 2
-    # Cross-check tolerance per axis (rad, rad, m, rad, rad): joint compliance under load plus
-    # both encoders' quantisation and the primary's gear backlash.
+    # Cross-check distance per axis (rad, rad, m, rad, rad): the joint compliance at the
+    # amplifier's full torque (2.0, 1.9, 0.12 mm, 5.0, 6.7 mrad with the default joints) plus
+    # both encoders' quantisation, with margin (docs/safety.md derives them).
     enc_tolerance: tuple[float, ...] = (0.005, 0.005, 0.001, 0.01, 0.01)
-    mismatch_count: int = 2  # consecutive SYNCs out of tolerance before flagging
+    # Persistence window per axis: consecutive SYNCs out of tolerance before the trip.
+    enc_window_syncs: tuple[int, ...] = (2, 2, 2, 2, 2)
     mismatch_trips_relay: bool = True
-    acc_silent_syncs: int = 3  # SYNCs without an ACC position report count as a mismatch
+    acc_silent_syncs: int = 3  # SYNCs without an ACC position report: that ACC is silent
+    acc_heartbeat_timeout_ns: int = 300_000_000  # ACC heartbeat consumer (3 periods); 0 = off
+    sync_timeout_ns: int = 60_000_000  # SYNC must arrive this often once operational; 0 = off
     pc_watchdog_ns: int = 200_000_000  # PC_HEARTBEAT must change this often; 0 = off
     pc_watchdog_trips_relay: bool = True
     # Power still sensed this long after a stop dropped the permit: the relay did not open
@@ -102,8 +112,12 @@ class SafetyConfig:
     def __post_init__(self) -> None:
         if len(self.force_gain) != 6 or len(self.force_offset_v) != 6:
             raise ValueError("force_gain and force_offset_v need 6 channels")
-        if len(self.redundant_counts_per_unit) != 5 or len(self.enc_tolerance) != 5:
-            raise ValueError("redundant_counts_per_unit and enc_tolerance need 5 axes")
+        if (len(self.redundant_counts_per_unit) != 5 or len(self.enc_tolerance) != 5
+                or len(self.enc_window_syncs) != 5):
+            raise ValueError("redundant_counts_per_unit, enc_tolerance and enc_window_syncs "
+                             "need 5 axes")
+        if min(self.enc_window_syncs) < 1 or self.acc_silent_syncs < 1:
+            raise ValueError("enc_window_syncs and acc_silent_syncs must be >= 1")
         if self.stop_threshold_n <= self.pause_threshold_default_n:
             raise ValueError("the stop threshold must be higher than the pause threshold")
 
@@ -150,7 +164,8 @@ class SafetyFirmware:
         self.pause_check = False
         self.permit = False
         self.mismatch = False
-        self.pc_watchdog_expired = False
+        self.trips = TripLatches(self.hal.report, self._emcy, self._trips_changed)
+        self.enc_check = EncoderCheck(self.cfg.enc_tolerance, self.cfg.enc_window_syncs)
         self._have_sample = False
         self._clear_prev = False
         self._pc_hb = None
@@ -158,9 +173,9 @@ class SafetyFirmware:
         self._enc_raw = [0] * 5
         self._enc_counts = [0] * 5
         self.red_pos = [0.0] * 5  # redundant positions latched at the last SYNC
-        self._bad = [0] * 5
-        self._good_all = 0
         self._silent = {n: -1 for n in cm.ACC_CHANNELS}  # SYNCs since report, -1 unarmed
+        self._hb_ns: dict[int, int] = {}  # ACC node -> time of its last heartbeat (armed)
+        self._sync_ns = 0  # time of the last SYNC while operational, 0 = not armed
         self._stop_threshold_raw = round(self.cfg.stop_threshold_n / dm.FORCE_SCALE_N)
         self._status_written: int | None = None  # SP_STATUS as last written to the DPM
 
@@ -232,6 +247,9 @@ class SafetyFirmware:
         # What the PC wrote: thresholds, control bits, its heartbeat (one block read).
         pause_raw, guard_raw, control, pc_hb = hal.dpm_read(PC_PAUSE_THRESHOLD, 4)
         self._watchdog(pc_hb, now)
+        self._timeouts(now)
+        if self.trips.active:
+            self.trips.release(power)
         self._update_permit(mag)
         pause_th = pause_raw * _FORCE_SCALE_N if pause_raw else cfg.pause_threshold_default_n
         check = bool(control & CONTROL_PAUSE_CHECK)
@@ -287,8 +305,16 @@ class SafetyFirmware:
         elif can_id in self._pos_codecs:
             if self.nmt.operational:
                 self._cross_check(can_id, data)
+        elif can_id - cm.HEARTBEAT_BASE in self._silent:
+            node = can_id - cm.HEARTBEAT_BASE
+            self._hb_ns[node] = self.hal.now_ns()
+            self.trips.cause_gone(f"{cm.NODE_NAMES[node]}_heartbeat")
         else:
             self.nmt.handle_frame(can_id, data)
+
+    @property
+    def pc_watchdog_expired(self) -> bool:
+        return "pc_watchdog" in self.trips
 
     # -- pieces ------------------------------------------------------------------------------
     def status_word(self, power: bool) -> int:
@@ -301,28 +327,42 @@ class SafetyFirmware:
 
     def _watchdog(self, pc_hb: int, now: int) -> None:
         if pc_hb != self._pc_hb:
-            if self._pc_hb is not None and self.pc_watchdog_expired:
-                self.pc_watchdog_expired = False
-                self.hal.report("pc_watchdog_restored")
             if self._pc_hb is not None or pc_hb != 0:
                 self._pc_hb_ns = now  # armed once the PC has written a heartbeat
             self._pc_hb = pc_hb
+            self.trips.cause_gone("pc_watchdog")
             return
-        if (self.cfg.pc_watchdog_ns and self._pc_hb_ns and not self.pc_watchdog_expired
+        if (self.cfg.pc_watchdog_ns and self._pc_hb_ns
                 and now - self._pc_hb_ns > self.cfg.pc_watchdog_ns):
-            self.pc_watchdog_expired = True
-            self.hal.report("pc_watchdog", silent_ns=now - self._pc_hb_ns)
-            self._emcy(EMCY_PC_WATCHDOG, 0xFF, 0)
+            self.trips.trip("pc_watchdog", self.cfg.pc_watchdog_trips_relay,
+                            (EMCY_PC_WATCHDOG, 0xFF, 0), silent_ns=now - self._pc_hb_ns)
+
+    def _timeouts(self, now: int) -> None:
+        """Heartbeat consumers of the ACCs and the SYNC watchdog (armed by a first frame)."""
+        cfg = self.cfg
+        limit = cfg.acc_heartbeat_timeout_ns
+        if limit:
+            for node, t in self._hb_ns.items():
+                if now - t > limit:
+                    self.trips.trip(f"{cm.NODE_NAMES[node]}_heartbeat", True,
+                                    (EMCY_HEARTBEAT_LOST, 0xFF, node), node=node,
+                                    silent_ns=now - t)
+        if cfg.sync_timeout_ns and self._sync_ns and now - self._sync_ns > cfg.sync_timeout_ns:
+            self.trips.trip("sync_lost", True, (EMCY_SYNC_LOST, 0xFF, 0),
+                            silent_ns=now - self._sync_ns)
 
     def _update_permit(self, mag: float) -> None:
-        cfg = self.cfg
-        ok = (self._have_sample and mag < cfg.stop_threshold_n
-              and not (self.mismatch and cfg.mismatch_trips_relay)
-              and not (self.pc_watchdog_expired and cfg.pc_watchdog_trips_relay))
+        ok = self._have_sample and mag < self.cfg.stop_threshold_n and not self.trips.holds_relay
         if ok != self.permit:
             self.permit = ok
             self.hal.set_relay_permit(ok)
             self.hal.report("relay_permit", on=ok)
+
+    def _trips_changed(self) -> None:
+        # STATUS_ENC_MISMATCH: the cross-check failed or an ACC stopped reporting (latched).
+        self.mismatch = any(n == "encoder_mismatch" or n.endswith("_silent")
+                            for n in self.trips.active)
+        self._update_permit(self.force_mag_n)
 
     def _emcy(self, code: int, axis: int, detail: int) -> None:
         if self.nmt.emcy_allowed:
@@ -339,13 +379,18 @@ class SafetyFirmware:
             enc_counts[i] += wrap_delta32(raw, enc_raw[i])
             enc_raw[i] = raw
             red_pos[i] = enc_counts[i] / cpu[i]
+        if self.nmt.state == _OPERATIONAL:
+            self._sync_ns = hal.now_ns()
+            self.trips.cause_gone("sync_lost")
         silent = self._silent
         limit = self.cfg.acc_silent_syncs
         for n, k in silent.items():
             if k >= 0:
                 silent[n] = k + 1
-                if k + 1 > limit and not self.mismatch:
-                    self._flag_mismatch(0xFF, f"{cm.NODE_NAMES[n]} silent")
+                if k + 1 > limit:
+                    name = cm.NODE_NAMES[n]
+                    self.trips.trip(f"{name}_silent", self.cfg.mismatch_trips_relay,
+                                    (EMCY_ENCODER_MISMATCH, 0xFF, n), node=n, syncs=k + 1)
         if self.nmt.state != _OPERATIONAL:
             return
         sc = _AXIS_SCALE
@@ -363,30 +408,15 @@ class SafetyFirmware:
     def _cross_check(self, can_id: int, data: bytes) -> None:
         node = can_id - cm.TPDO_BASE[0]
         self._silent[node] = 0
+        self.trips.cause_gone(f"{cm.NODE_NAMES[node]}_silent")
         raw = self._pos_codecs[can_id].unpack(bytes(data))
-        cfg = self.cfg
-        tol, bad, red_pos = cfg.enc_tolerance, self._bad, self.red_pos
+        red_pos, check = self.red_pos, self.enc_check
         for (name, i, scale), r in zip(_ACC_POS_CHECK[can_id], raw, strict=False):
             diff = r * scale - red_pos[i]
-            if abs(diff) > tol[i]:
-                bad[i] += 1
-                self._good_all = 0
-                if bad[i] >= cfg.mismatch_count and not self.mismatch:
-                    self._flag_mismatch(i, name, diff)
-            else:
-                bad[i] = 0
-                self._good_all += 1
-        # A latched mismatch clears only with power off and a clean check on every axis, so
-        # the robot cannot be re-powered around a failed encoder.
-        if (self.mismatch and self._good_all >= 5 * cfg.mismatch_count
-                and not self.hal.power_sensed()):
-            self.mismatch = False
-            self.hal.report("encoder_mismatch_cleared")
-            self._update_permit(self.force_mag_n)
-
-    def _flag_mismatch(self, axis: int, name: str, diff: float = 0.0) -> None:
-        self.mismatch = True
-        self.hal.report("encoder_mismatch", axis=name, diff=diff)
-        detail = round(diff / cm.KIND_SCALE[cm.AXIS_KIND[name]]) if axis != 0xFF else 0
-        self._emcy(EMCY_ENCODER_MISMATCH, axis, detail)
-        self._update_permit(self.force_mag_n)
+            if check.check(i, diff):
+                self.trips.trip("encoder_mismatch", self.cfg.mismatch_trips_relay,
+                                (EMCY_ENCODER_MISMATCH, i, round(diff / scale)),
+                                axis=name, diff=diff)
+        if "encoder_mismatch" in self.trips and check.all_clean():
+            # Every axis clean for its window; released once the power is off (trips.release).
+            self.trips.cause_gone("encoder_mismatch")
