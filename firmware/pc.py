@@ -9,7 +9,8 @@ Handlers
     on_frame(can_id, data)   ACCn_POSITION, ACCn_STATUS, EMCY, heartbeats, SP_STATUS
 
 Supervisor states: 'boot' (until NMT start), 'idle' (servo off), 'servo' (servo on, holding
-or running a verb), 'paused' (force pause: motion aborted, holding, waits for ClearPause),
+or running a verb), 'paused' (force pause: motion kept for recovery, cutter off, automatic
+back-off, then waits for the operator's Recover or ClearPause: firmware.recovery),
 'fault' (EMCY, lost node, stale force data, ACC fault bits, IK failure: amplifiers off, queue
 flushed, waits for FaultReset).
 """
@@ -25,6 +26,7 @@ from firmware import dpm_map as dm
 from firmware import kinematics as kin
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
+from firmware.recovery import Recovery, RecoveryConfig
 from firmware.verbs import VERBS, Verb
 
 STATE_CODES = {"boot": 0, "idle": 1, "servo": 2, "paused": 3, "fault": 4}
@@ -59,6 +61,7 @@ class PcConfig:
     max_commands_per_tick: int = 4
     path_check_points: int = 64
     control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
 
 
 class PcFirmware:
@@ -119,6 +122,9 @@ class PcFirmware:
         self._stale_reported = False
         self._pc_control = dm.CONTROL_PAUSE_CHECK if self.cfg.pause_check else 0
         self._clear_pause_pending = False
+        self.pause_threshold_n = self.cfg.pause_threshold_n
+        self.recovery = Recovery(self.cfg.recovery)
+        self.last_refusal = ""  # why the last guarded request was refused
         self._pause_reported = False
         self._stop_reported = False
 
@@ -205,6 +211,7 @@ class PcFirmware:
 
     def set_pause_threshold(self, force_n: float, check: bool) -> None:
         raw = max(0, min(0xFFFF, round(force_n / dm.FORCE_SCALE_N)))
+        self.pause_threshold_n = force_n
         self.hal.dpm_write(dm.PC_PAUSE_THRESHOLD, [raw])
         if check:
             self._pc_control |= dm.CONTROL_PAUSE_CHECK
@@ -212,12 +219,22 @@ class PcFirmware:
             self._pc_control &= ~dm.CONTROL_PAUSE_CHECK
         self.hal.report("pause_threshold", force_n=force_n, check=check)
 
-    def clear_pause(self) -> None:
+    def clear_pause(self, keep_state: bool = False) -> bool:
+        """Clear the SP's pause flag; refused (False, `last_refusal`) while the pause check is
+        on and the measured force is still above the pause threshold, as the SP would only
+        pause again.  `keep_state`: stay 'paused' (the automatic back-off clears the flag
+        before the operator chooses a recovery)."""
+        if self._pc_control & dm.CONTROL_PAUSE_CHECK and self.force_mag_n > self.pause_threshold_n:
+            self.last_refusal = (f"force {self.force_mag_n:.1f} N above the pause threshold "
+                                 f"{self.pause_threshold_n:.1f} N with the check on")
+            self.hal.report("clear_pause_refused", reason=self.last_refusal)
+            return False
         self._clear_pause_pending = True
         self._pause_reported = False
-        if self.state == "paused":
+        if self.state == "paused" and not keep_state:
             self.state = "servo" if self.servo_on else "idle"
         self.hal.report("pause_cleared")
+        return True
 
     def fault_reset(self) -> None:
         self._fault_reset_flag = True
@@ -291,6 +308,7 @@ class PcFirmware:
         self.hal.report("fault", reason=reason, flushed=flushed, **details)
 
     def _abort_verb(self) -> None:
+        self.recovery.on_abort(self)  # a motion stopped by a fault or power loss stays known
         if self.verb is not None:
             self.verb.abort(self)
             self.hal.report("verb_abort", verb=self.verb.name)
@@ -321,10 +339,9 @@ class PcFirmware:
         if (self.sp_status & dm.STATUS_PAUSE and self.state == "servo"
                 and not self._pause_reported):
             self._pause_reported = True
-            self._abort_verb()
-            self.spindle_rpm = 0.0
             self.state = "paused"
             self.hal.report("pause", force_n=self.force_mag_n)
+            self.recovery.on_pause(self)  # keeps the motion, cutter off, starts the back-off
 
     def _run_verb(self) -> None:
         hal = self.hal

@@ -7,6 +7,7 @@ written even when the emulator itself fails (`outcome = harness_error`), so noth
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 import traceback
@@ -19,6 +20,7 @@ from emulator.config import SystemConfig
 from emulator.system import System, build_system
 from harness.config import apply_overrides
 from harness.errors import UsageError
+from harness.latency import SetpointTap, latency_metrics
 from harness.oracles import OracleTap, classify
 from harness.scenarios import get as get_scenario
 from harness.scenarios.base import Operator, Scenario, ScenarioTimeout
@@ -68,11 +70,28 @@ class RunResult:
         return out
 
 
+SCENARIO_PREFIX = "scenario."
+
+
+def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(system overrides, `scenario.*` overrides) of one run."""
+    scen = {k: v for k, v in overrides.items() if k.startswith(SCENARIO_PREFIX)}
+    return {k: v for k, v in overrides.items() if k not in scen}, scen
+
+
+def scenario_params(cls: type[Scenario], overrides: dict[str, Any]) -> Any:
+    """The scenario's `Params` with `scenario.KEY` overrides applied (errors name the key)."""
+    root = dataclasses.make_dataclass("ScenarioRoot", [("scenario", cls.Params)], frozen=True)
+    return apply_overrides(root(cls.Params()), overrides).scenario
+
+
 def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     """The scenario object and the validated configuration tree of a run."""
-    scenario = get_scenario(spec.scenario)()
+    system_over, scen_over = split_overrides(dict(spec.overrides))
+    cls = get_scenario(spec.scenario)
+    scenario = cls(scenario_params(cls, scen_over))
     cfg = scenario.configure(SystemConfig())
-    cfg = apply_overrides(cfg, dict(spec.overrides))
+    cfg = apply_overrides(cfg, system_over)
     try:
         cfg.validate()
     except ValueError as exc:
@@ -101,6 +120,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     system: System | None = None
     error = None
     tap = OracleTap()
+    setpoints = SetpointTap(cfg.bus.epoch_ns)  # set-points on the wire, per RT tick
     finished = True
     stalled: str | None = None
     try:
@@ -108,6 +128,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
+        system.bus.add_listener(setpoints)
         op = Operator(system)
         proc = system.env.process(scenario.script(op))
         try:
@@ -140,6 +161,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         if error is None:
             try:
                 metrics = scenario.metrics(system) if finished else {}
+                metrics.update(latency_metrics(system, setpoints))
                 if stalled:
                     metrics["scenario_stalled"] = stalled
                 outcome = classify(system, tap, metrics, scenario_finished=finished)

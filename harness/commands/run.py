@@ -23,7 +23,7 @@ from pathlib import Path
 from emulator.config import SystemConfig
 from harness.config import apply_overrides, parse_set
 from harness.errors import UsageError
-from harness.run import RunSpec, execute
+from harness.run import RunSpec, execute, split_overrides
 from harness.scenarios import DEFAULT_SCENARIO
 
 HELP = "run one scenario (default: the built-in full procedure) and write its results"
@@ -57,7 +57,7 @@ def main(args: argparse.Namespace) -> int:
 
         sf = load(Path(args.scenario))
         try:  # name the file in errors of its [set] table
-            apply_overrides(SystemConfig(), dict(sf.overrides))
+            apply_overrides(SystemConfig(), split_overrides(dict(sf.overrides))[0])
         except UsageError as exc:
             raise UsageError(f"{sf.path}: [set] {exc}") from None
         name, overrides = sf.scenario, list(sf.overrides)

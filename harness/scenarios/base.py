@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Generator
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import simpy
@@ -50,6 +51,16 @@ class Operator:
         self.system.events.add(self.env.now, "operator.stop", "button", {})
         self.system.relay.press_stop()
 
+    def place(self, prim: Any, probe_only: bool = False) -> None:
+        """Put an object (a plant contact primitive, e.g. a retractor) into the work cell."""
+        self.system.events.add(self.env.now, "operator", "place", {"name": prim.name})
+        self.system.plant_clock.sync().add_primitive(prim, probe_only)
+
+    def remove(self, name: str) -> None:
+        """Take an object out of the work cell by its name (the surgeon moves a retractor)."""
+        self.system.events.add(self.env.now, "operator", "remove", {"name": name})
+        self.system.plant_clock.sync().remove_primitive(name)
+
     def command(self, cmd: Any) -> None:
         """Type a command on the pendant; the PC picks it up at its next real-time tick."""
         self.system.events.add(self.env.now, "operator", "command",
@@ -69,11 +80,23 @@ class Operator:
         return result[sim_ev]
 
 
+@dataclass(frozen=True)
+class NoParams:
+    """A scenario without settings of its own."""
+
+
 class Scenario:
-    """A built-in or plug-in scenario: configuration tweaks, a script, and its metrics."""
+    """A built-in or plug-in scenario: configuration tweaks, a script, and its metrics.
+
+    `Params` is a frozen dataclass of the scenario's own settings, addressed on the command
+    line as `--set scenario.KEY=VALUE` (validated like the rest of the configuration)."""
 
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
+    Params: ClassVar[type] = NoParams
+
+    def __init__(self, params: Any = None) -> None:
+        self.params = params if params is not None else self.Params()
 
     def configure(self, cfg: Any) -> Any:
         """Scenario defaults applied before the user's overrides (tool, environment ...)."""
