@@ -56,7 +56,7 @@ def _free(sim_s: float) -> float:
 def _contact(sim_s: float) -> float:
     cfg = PlantConfig()
     p = Plant(cfg, np.random.default_rng(0))
-    pin = p.env.pins[0]
+    pin = p.workspace.pins[0]
     q = K.inverse((pin.cx + 0.0005, pin.cy, pin.z0 + 0.001, 0.3, 0.0), cfg.geometry.l1_m,
                   cfg.geometry.l2_m, cfg.tool("ball_probe").offset_m, 1)
     p.reset_state(q)

@@ -1,4 +1,4 @@
-"""The physical world: robot mechanics, sensor physics and the contact environment (no SimPy).
+"""The physical world: robot mechanics, sensor physics and the contact workspace (no SimPy).
 
 Public API: `Plant(cfg, rng)` with `advance_to(t_ns)`, amplifier inputs, encoders, the force
 sensor's analog outputs, `truth()` and the cheap `probe()`; `PlantConfig` (frozen, every
@@ -6,6 +6,7 @@ default).  See docs/plant.md.
 """
 
 from plant.config import JointSpec, PlantConfig
-from plant.plant import ContactInfo, Plant, Probe, Truth
+from plant.plant import Plant
+from plant.truth import ContactInfo, Probe, Truth
 
 __all__ = ["ContactInfo", "JointSpec", "Plant", "PlantConfig", "Probe", "Truth"]

@@ -10,7 +10,7 @@ from plant import Plant, PlantConfig
 from plant import kinematics as K
 from plant.bone import Bone, box_cavity_sdf, overcut_m
 from plant.config import SPINDLE, FemurBlockSpec, Z
-from plant.environment import retractor
+from plant.workspace import retractor
 
 
 def _run(p: Plant, t_s: float) -> None:

@@ -127,7 +127,7 @@ def test_ball_in_cone_settles_on_the_socket_axis(offset_mm: float, angle_deg: fl
     offset; arm joints free (0 V).  It seats on the axis at the closed-form height."""
     cfg = PlantConfig()
     p = Plant(cfg, np.random.default_rng(5))
-    pin = p.env.pins[0]
+    pin = p.workspace.pins[0]
     a = math.radians(angle_deg)
     _place(p, (pin.cx + offset_mm * 1e-3 * math.cos(a), pin.cy + offset_mm * 1e-3 * math.sin(a),
                pin.z0 + 0.0025))

@@ -1,8 +1,8 @@
-"""The work cell: named contact primitives, the femur block with its pins and bone.
+"""The work cell (`Workspace`): named contact primitives, the femur block with its pins and bone.
 
 Primitives can be added and removed at run time (an obstacle appears).  Queries go through
 `candidates`, a bounding-box filter, so the cost of a step in free space is a few comparisons
-per primitive.  `scan` also returns the clearance: how far the sphere may move (in any
+per primitive.  `scan_hold` also returns the clearance: how far the sphere may move (in any
 coordinate) before any candidate can appear, which lets the plant skip the query entirely while
 the tool stays inside that cube.  `version` changes whenever the set of primitives (or the bone)
 changes, which invalidates such a cached clearance.
@@ -20,7 +20,7 @@ from plant.contact import Box, Cylinder, Material, Pin, Plane, Primitive
 BBOX_MARGIN_M = 0.005
 
 
-class Environment:
+class Workspace:
     """Named primitives plus the bone.  `probe_only` primitives are ignored by the cutter
     (the intact bone's box, which the burr replaces by the voxel cutting model)."""
 
@@ -136,26 +136,26 @@ def retractor(name: str = "retractor", centre_m: tuple[float, float, float] = (0
                                       friction=0.3, damping_s_per_m=10.0))
 
 
-def build_default(cfg: PlantConfig) -> Environment:
+def build_default(cfg: PlantConfig) -> Workspace:
     """Table, femur holder, bone block (probe contact + voxel bone), three pins, post."""
-    env = Environment()
+    ws = Workspace()
     c = cfg.contact
     std = Material(c.stiffness_n_per_m, c.stiffness_n_per_m * c.tangential_ratio,
                    c.friction, c.damping_s_per_m)
     pin_mat = Material(c.pin_stiffness_n_per_m, c.pin_stiffness_n_per_m * c.tangential_ratio,
                        c.pin_friction, c.damping_s_per_m)
     f = cfg.femur
-    env.add(Plane("table", (0.0, 0.0, cfg.geometry.table_height_m), (0.0, 0.0, 1.0), std))
-    env.add(Box("holder", f.holder_min_m, f.holder_max_m, std))
-    env.add(Box("bone_surface", f.bone_min_m, f.bone_max_m, std), probe_only=True)
-    env.bone = Bone(f)
+    ws.add(Plane("table", (0.0, 0.0, cfg.geometry.table_height_m), (0.0, 0.0, 1.0), std))
+    ws.add(Box("holder", f.holder_min_m, f.holder_max_m, std))
+    ws.add(Box("bone_surface", f.bone_min_m, f.bone_max_m, std), probe_only=True)
+    ws.bone = Bone(f)
     top = f.bone_max_m[2] + f.pin_protrusion_m
     for i, xy in enumerate(f.pins_xy_m):
         pin = Pin(f"pin{i + 1}", xy, top, f.pin_radius_m, f.pin_length_m, f.socket_radius_m,
                   f.socket_half_angle_rad, pin_mat)
-        env.pins.append(pin)
-        env.add(pin)
+        ws.pins.append(pin)
+        ws.add(pin)
     p = cfg.post
-    env.add(Cylinder("post", p.centre_xy_m, cfg.geometry.table_height_m, p.radius_m,
+    ws.add(Cylinder("post", p.centre_xy_m, cfg.geometry.table_height_m, p.radius_m,
                      p.height_m, Material(2.0e6, 1.0e6, c.friction, c.damping_s_per_m)))
-    return env
+    return ws
