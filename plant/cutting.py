@@ -33,8 +33,12 @@ class Cutting:
         self.node: tuple[float, float, float] | None = None
         self._c = 0.0
         self._spinning = False
-        self._eval_at = _FAR
         self._removed_at = _FAR
+        self.invalidate()
+
+    def invalidate(self) -> None:
+        """The bone changed (hardness, voxels): re-evaluate the engagement at the next step."""
+        self._eval_at = _FAR
 
     @staticmethod
     def reach(bone: Bone, x: float, y: float, z: float, r: float, clear: float,

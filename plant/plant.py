@@ -111,7 +111,7 @@ class Plant:
         # The state, one flat list: q (output shafts), v, motor positions, motor velocities.
         self._s = qs + [0.0] * 5 + xm + [0.0] * 5
         self._contact.reset()
-        self._free = _NO_FREE
+        self._invalidate()
         self._geom()
 
     def select_tool(self, name: str) -> None:
@@ -123,7 +123,7 @@ class Plant:
         self._toff = tuple(a + b for a, b in zip(tool.offset_m, eo, strict=True))
         self._contact.set_tool(tool, tool_compliance_flange(
             tool, self.cfg.sensor, self.cfg.geometry.sensor_offset_m, self._toff))
-        self._free = _NO_FREE
+        self._invalidate()
         if hasattr(self, "_s"):
             self._geom()
 
@@ -154,26 +154,35 @@ class Plant:
                  damping_n_s_per_m: float | None = None) -> None:
         """Surgeon's hand: a spring-damper pulling the tool point towards target."""
         self._contact.set_hand(on, target_m, stiffness_n_per_m, damping_n_s_per_m)
-        self._free = _NO_FREE
+        self._invalidate()
 
     def set_tool_force(self, force_n: tuple[float, float, float]) -> None:
         """Test rig: a constant force (base frame) on the tool point, e.g. a hung weight."""
         self._contact.set_rig(force_n)
-        self._free = _NO_FREE
+        self._invalidate()
 
     def add_primitive(self, prim: Primitive, probe_only: bool = False) -> None:
         """An obstacle appears (or any primitive is added/replaced by name)."""
         self.workspace.add(prim, probe_only)
+        self._invalidate()
 
     def remove_primitive(self, name: str) -> None:
         """An obstacle is taken away."""
         self.workspace.remove(name)
         self._contact.forget(name)
+        self._invalidate()
 
     def set_bone_hardness_scale(self, scale: float) -> None:
         """Plant event "hard bone": multiply the bone's hardness field."""
         if self.workspace.bone is not None:
             self.workspace.bone.hardness_scale = float(scale)
+        self._invalidate()
+
+    def _invalidate(self) -> None:
+        """Drop every cached result derived from the inputs (the one place that does): the
+        free-space cube here and the tool contact's caches."""
+        self._free = _NO_FREE
+        self._contact.invalidate()
 
     # ------------------------------------------------------------------ time
     @property

@@ -99,23 +99,27 @@ class ToolContact:
         self.f_total = _ZERO3             # everything through the sensor (+ hand, rig)
         self.f_hand = _ZERO3
         self.cutting.reset()
-        self._rcache_key = (1e9, 1e9)
         self._dirty = False               # a non-free step may have left contact state
+        self.invalidate()
+
+    def invalidate(self) -> None:
+        """Drop every cached result (candidates, held linear model, compliance, cutting
+        coefficient): called whenever an input they were derived from changes."""
         self._cache = _NO_CANDIDATES
         self._lin: tuple | None = None
+        self._rcache_key = (1e9, 1e9)
+        self.cutting.invalidate()
 
     def set_tool(self, tool: ToolSpec, compliance_flange: Mat3) -> None:
         """A tool was mounted: its radius and compliance; the contact state is forgotten."""
         self._radius = tool.radius_m
         self._cutter = tool.cutter
         self._cflange = compliance_flange
-        self._rcache_key = (1e9, 1e9)
         self._anchors = {}
         self.delta = _ZERO3
         self.cutting.node = None
-        self._cache = _NO_CANDIDATES
-        self._lin = None
         self._dirty = True
+        self.invalidate()
 
     def set_hand(self, on: bool, target_m: tuple[float, float, float] | None,
                  stiffness_n_per_m: float | None, damping_n_s_per_m: float | None) -> None:

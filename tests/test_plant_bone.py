@@ -115,3 +115,35 @@ def test_obstacle_appears_and_goes() -> None:
     p.remove_primitive("retractor")
     _run(p, 0.01)
     assert not p.truth().contacts
+
+
+def test_harder_bone_slows_a_stalled_burr_at_once() -> None:
+    """Hardness scaled while a stalled burr creeps into the bone takes effect at once: at the
+    same push, a dashpot ten times stiffer creeps ten times slower (v = F / c)."""
+    cfg = PlantConfig(initial_tool="cutter")
+    p = Plant(cfg, np.random.default_rng(0))
+    _place(p, (0.56, 0.0, 0.10 + 0.003 + 0.0002))
+    p.set_power(True)
+    for a in range(6):
+        p.set_amp_enable(a, True)
+    zj = cfg.joints[Z]
+    p.set_amp_input(Z, (cfg.gravity_load - 30.0) / zj.output_torque_per_volt)
+
+    def creep(t_s: float) -> tuple[float, float]:
+        """Mean tip speed into the bone (m/s) over t_s, and the mean push (N) over it."""
+        z0 = p.truth().tip_m[2]
+        base = p.t_ns
+        f = []
+        for k in range(1, round(t_s * 4000) + 1):
+            p.advance_to(base + k * 250_000)
+            f.append(p.truth().contact_force_n[2])
+        return (z0 - p.truth().tip_m[2]) / t_s, float(np.mean(f))
+
+    _run(p, 0.3)                       # settled on the bone, creeping
+    v_soft, f_soft = creep(0.1)
+    p.set_bone_hardness_scale(10.0)
+    _run(p, 0.01)                      # the arm's transient (ms)
+    v_hard, f_hard = creep(0.1)
+    assert v_soft > 0.0 and f_soft > 15.0
+    assert math.isclose(f_hard, f_soft, rel_tol=0.05)     # the same push ...
+    assert math.isclose(v_soft / v_hard, 10.0, rel_tol=0.2)   # ... ten times the resistance
