@@ -176,11 +176,11 @@ class Recovery:
 def _where_interrupted(ctx: RecoveryContext, v: Verb) -> tuple[tuple[float, ...], float | None]:
     """The interruption point (joints, on the verb's path) and the path parameter there.
 
-    The point is the path's point nearest where the tool was measured (the positions latched
-    at this tick's SYNC), not the last set-point: a tool stopped by an obstacle lags its
-    set-point by the servo's following error (millimetres against a soft retractor), and
-    resuming from the set-point would skip that part of the path.  The path is searched
-    backwards from the set-point at a tenth of the RT period."""
+    The point is the path's point nearest where the tool was measured (the positions
+    latched at the previous SYNC, the newest the PC has), not the last set-point: a tool
+    stopped by an obstacle lags its set-point by the servo's following error (millimetres
+    against a soft retractor), and resuming from the set-point would skip that part of the
+    path.  The path is searched backwards from the set-point at a tenth of the RT period."""
     t_s = getattr(v, "t_s", None)
     q = ctx.q_meas
     if t_s is None or not hasattr(v, "joints_at"):

@@ -128,11 +128,17 @@ class Workspace:
 
 
 def retractor(name: str = "retractor", centre_m: tuple[float, float, float] = (0.56, 0.0, 0.13),
-              half_size_m: tuple[float, float, float] = (0.03, 0.002, 0.02)) -> Box:
-    """A soft-tissue retractor blade: a thin steel plate held by soft tissue (soft contact)."""
+              half_size_m: tuple[float, float, float] = (0.03, 0.002, 0.02),
+              stiffness_n_per_m: float = 2.0e4) -> Box:
+    """A soft-tissue retractor blade: a thin steel plate held by soft tissue.  The contact
+    stiffness is how firmly it is held (2e4 N/m: soft tissue; ~2e6 N/m: clamped rigidly);
+    tangential stiffness half of it."""
+    if stiffness_n_per_m <= 0:
+        raise ValueError("retractor stiffness must be > 0")
     lo = tuple(c - h for c, h in zip(centre_m, half_size_m, strict=True))
     hi = tuple(c + h for c, h in zip(centre_m, half_size_m, strict=True))
-    return Box(name, lo, hi, Material(stiffness_n_per_m=2.0e4, tangential_n_per_m=1.0e4,
+    return Box(name, lo, hi, Material(stiffness_n_per_m=stiffness_n_per_m,
+                                      tangential_n_per_m=0.5 * stiffness_n_per_m,
                                       friction=0.3, damping_s_per_m=10.0))
 
 

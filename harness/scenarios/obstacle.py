@@ -32,7 +32,7 @@ from firmware.recovery import KINDS, Recover
 from harness.latency import SetpointTap, Tick, upward_crossings
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
-from plant.contact import Box, Material
+from plant.workspace import retractor
 
 YAW = 1.70  # tool yaw along the line (as in the `move` scenario's lines)
 ABOVE = (0.56, 0.06, 0.18, YAW, 0.0)
@@ -72,15 +72,6 @@ class ObstacleParams:
             raise ValueError("probe_speed_m_s and impact_speed_m_s must be in (0, 0.1]")
 
 
-def retractor_blade(stiffness_n_per_m: float) -> Box:
-    """The blade across the probing line, held with the given stiffness."""
-    lo = tuple(c - h for c, h in zip(BLADE_CENTRE, BLADE_HALF, strict=True))
-    hi = tuple(c + h for c, h in zip(BLADE_CENTRE, BLADE_HALF, strict=True))
-    return Box("retractor", lo, hi, Material(stiffness_n_per_m=stiffness_n_per_m,
-                                             tangential_n_per_m=0.5 * stiffness_n_per_m,
-                                             friction=0.3, damping_s_per_m=10.0))
-
-
 @register
 class ObstacleScenario(Scenario):
     name = "obstacle"
@@ -101,7 +92,9 @@ class ObstacleScenario(Scenario):
         op.phase("boot")
         yield from op.wait_event("nmt_start", timeout_s=5.0)
         yield op.wait(0.2)
-        op.place(retractor_blade(p.rigid_stiffness_n_per_m if p.rigid else p.stiffness_n_per_m))
+        op.place(retractor(centre_m=BLADE_CENTRE, half_size_m=BLADE_HALF,
+                           stiffness_n_per_m=(p.rigid_stiffness_n_per_m if p.rigid
+                                              else p.stiffness_n_per_m)))
         op.phase("power_on")
         op.press_power_button()
         yield from op.wait_event("power_on", timeout_s=1.0)
@@ -124,6 +117,7 @@ class ObstacleScenario(Scenario):
             op.press_power_button()
             yield from op.wait_event("power_on", timeout_s=1.0)
             yield from _do(op, FaultReset(), 5.0)
+            yield from _do(op, ClearPause(), 5.0)  # the pause the impact latched, too
             yield from _do(op, ServoOn(), 5.0)
         else:
             yield from op.wait_event("pause", timeout_s=30.0)
