@@ -93,8 +93,8 @@ class SafetyConfig:
     redundant_counts_per_unit: tuple[float, ...] = (4 * 2000 * 10 / (2 * math.pi),) * 2 + (
         4 * 2000 / 0.005,) + (4 * 2000 * 10 / (2 * math.pi),) * 2
     # Cross-check distance per axis (rad, rad, m, rad, rad): the joint compliance at the
-    # amplifier's full torque (2.0, 1.9, 0.12 mm, 5.0, 6.7 mrad with the default joints) plus
-    # both encoders' quantisation, with margin (docs/safety.md derives them).
+    # amplifier's full torque (2.0, 1.9 mrad, 0.94 mm, 5.0, 6.7 mrad with the default joints)
+    # plus both encoders' quantisation, with margin (docs/safety.md derives them).
     enc_tolerance: tuple[float, ...] = (0.005, 0.005, 0.001, 0.01, 0.01)
     # Persistence window per axis: consecutive SYNCs out of tolerance before the trip.
     enc_window_syncs: tuple[int, ...] = (2, 2, 2, 2, 2)

@@ -149,3 +149,13 @@ def test_sync_watchdog_is_not_armed_before_operational() -> None:
     sp.on_frame(cm.SYNC_ID, b"\x01")  # pre-operational: not armed
     sample(sp, hal, 0.0, n=500)
     assert hal.permit is True
+
+
+def test_cross_check_distance_covers_the_joint_compliance_at_full_torque() -> None:
+    """Independent of the SP: the default plant's joints at the amplifier current limit."""
+    from plant.config import PlantConfig
+
+    for j, tol in zip(PlantConfig().joints, CFG.enc_tolerance, strict=True):
+        full = j.current_limit_a * j.torque_constant_nm_per_a / j.transmission
+        quant = 1.0 / j.motor_counts_per_unit + 1.0 / j.output_counts_per_unit
+        assert full / j.stiffness + quant < tol, j.name

@@ -89,6 +89,7 @@ class ObstacleScenario(Scenario):
         p: ObstacleParams = self.params
         self.tap = SetpointTap(op.system.cfg.bus.epoch_ns)
         op.system.bus.add_listener(self.tap)
+        _probe_rigid_tip(op.system)
         op.phase("boot")
         yield from op.wait_event("nmt_start", timeout_s=5.0)
         yield op.wait(0.2)
@@ -160,18 +161,27 @@ def _lifted(op: Operator) -> tuple[float, ...]:
     return (x, y, z + AWAY_DZ_M, float(tr.yaw_rad), float(tr.pitch_rad))
 
 
-def _tip_at(system: Any, t_ns: float) -> np.ndarray:
-    t, _ = system.probes.series("truth.tip_x_m")
-    k = min(int(np.searchsorted(t, t_ns)), len(t) - 1)
-    return np.array([system.probes.series(f"truth.tip_{c}_m")[1][k] for c in "xyz"])
+def _probe_rigid_tip(system: Any) -> None:
+    """Probe `truth.tip_rigid_{x,y,z}_m` at every ACC1 servo tick: the true tool point without
+    the end-effector's elastic deflection (the probe shaft bends by ~1 mm under the pause
+    force), the point a recovery must come back to."""
+    rec = system.probes.record
+
+    def sample() -> None:
+        tr = system.truth()
+        t = system.env.now
+        for c, v in zip("xyz", tr.tip_rigid_m, strict=True):
+            rec(f"truth.tip_rigid_{c}_m", t, float(v))
+
+    system.accs[0].tick_hooks.append(sample)
 
 
 def recovery_metrics(system: Any, ticks: list[Tick], dest: tuple[float, ...]
                      ) -> dict[str, Any]:
     """Tip positions (mm) around the recovery, from the plant's truth, the wire and the
-    operator's side: the interruption point is the true tip at the first RT tick whose
-    set-points froze (on the wire) after the true force first passed the pause threshold;
-    the recovery starts when the operator typed `Recover`."""
+    operator's side: the interruption point is the true rigid tip (without the tool's elastic
+    deflection) at the first RT tick whose set-points froze on the wire after the true force
+    first passed the pause threshold; the recovery starts when the operator typed `Recover`."""
     out: dict[str, Any] = {}
     t, x = system.probes.series("truth.tip_x_m")
     tip = np.column_stack([x] + [system.probes.series(f"truth.tip_{c}_m")[1] for c in "yz"])
@@ -180,15 +190,18 @@ def recovery_metrics(system: Any, ticks: list[Tick], dest: tuple[float, ...]
     cross = upward_crossings(tf, f, system.cfg.pc.firmware.pause_threshold_n)
     rec = [e.t_ns for e in system.events.events
            if e.kind == "command" and e.details.get("command") == "Recover"]
-    if not cross or not rec:
+    if not cross or not rec or "truth.tip_rigid_x_m" not in system.probes.names:
         return out
     frozen = next((k.last_setpoint_ns for j, k in enumerate(ticks)
                    if j and k.sync_ns > cross[0] and k.setpoints == ticks[j - 1].setpoints),
                   None)
     if frozen is None:
         return out
-    i = min(int(np.searchsorted(t, frozen)), len(t) - 1)
-    out["interruption_point_mm"] = [float(v * 1e3) for v in tip[i]]
-    d = np.linalg.norm(tip[t >= rec[0]] - tip[i], axis=1) * 1e3
+    tr, xr = system.probes.series("truth.tip_rigid_x_m")
+    rigid = np.column_stack([xr] + [system.probes.series(f"truth.tip_rigid_{c}_m")[1]
+                                    for c in "yz"])
+    i = min(int(np.searchsorted(tr, frozen)), len(tr) - 1)
+    out["interruption_point_mm"] = [float(v * 1e3) for v in rigid[i]]
+    d = np.linalg.norm(rigid[tr >= rec[0]] - rigid[i], axis=1) * 1e3
     out["closest_to_interruption_after_recover_mm"] = float(d.min())
     return out
