@@ -121,6 +121,8 @@ def test_pause_latency_is_measured_from_truth_and_the_wire() -> None:
     system = build_system(cfg, 7)
     tap = SetpointTap(cfg.bus.epoch_ns)
     system.bus.add_listener(tap)
+    samples: list[tuple[int, tuple[int, ...]]] = []
+    system.sp.count_faults.append(lambda c: (samples.append((system.env.now, tuple(c))), c)[1])
     frames: list[tuple[int, int, bytes]] = []
     system.bus.add_listener(lambda m: frames.append(
         (m.timestamp_ns - cfg.bus.epoch_ns, m.arbitration_id, bytes(m.data)))
@@ -145,3 +147,11 @@ def test_pause_latency_is_measured_from_truth_and_the_wire() -> None:
     k = next(j for j in range(1, len(ticks)) if ticks[j][0] > tc
              and ticks[j][2] == ticks[j - 1][2])
     assert got == pytest.approx((ticks[k][1] - tc) / 1e6, abs=1e-9)
+    # ... and that tick is the first RT tick after the SP's first A/D sample above the
+    # threshold (the PC's DPM read follows its SYNC by well under 1 ms)
+    lsb = cfg.sp.adc.range_v / (1 << (cfg.sp.adc.bits - 1))
+    gain = [1.0 / v for v in cfg.plant.sensor.volts_per_unit]
+    first = next(ts for ts, c in samples if ts > tc - 5_000_000 and math.sqrt(
+        sum((c[i] * lsb * gain[i]) ** 2 for i in range(3))) > cfg.pc.firmware.pause_threshold_n)
+    done = first + cfg.sp.adc.conversion_ns
+    assert ticks[k - 1][0] - 1_000_000 < done < ticks[k][0]
