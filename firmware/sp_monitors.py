@@ -72,10 +72,6 @@ class TripLatches:
         if gone:
             self._refresh()
 
-    def clear_all(self) -> None:
-        self.active.clear()
-        self.holds_relay = False
-
     def _refresh(self) -> None:
         self.holds_relay = any(latch.relay for latch in self.active.values())
         self._changed()

@@ -22,9 +22,7 @@ import numpy as np
 from firmware import canmatrix as cm
 
 _SETPOINT_IDS = {cm.message(f"{cm.NODE_NAMES[n]}_SETPOINT").frame_id: n for n in cm.ACC_CHANNELS}
-_SPINDLE = [(cm.message(f"{cm.NODE_NAMES[n]}_SETPOINT").frame_id, i)
-            for n, chans in cm.ACC_CHANNELS.items() for i, (_a, k) in enumerate(chans)
-            if k == "rpm"]
+_SETPOINT_ORDER = sorted(_SETPOINT_IDS)
 
 
 @dataclass(frozen=True)
@@ -34,7 +32,6 @@ class Tick:
     sync_ns: int  # end of the SYNC frame (simulated ns)
     last_setpoint_ns: int  # end of the tick's last ACCn_SETPOINT frame
     setpoints: tuple[bytes, ...]  # data of ACC1..3_SETPOINT in node order (b"" if absent)
-    spindle_raw: int | None  # the spindle field of the tick's set-points
 
 
 @dataclass
@@ -60,14 +57,8 @@ class SetpointTap:
 
     def _close(self) -> None:
         if self._sync is not None and self._frames:
-            ids = sorted(_SETPOINT_IDS)
-            spindle = None
-            for cid, i in _SPINDLE:
-                if cid in self._frames:
-                    codec = cm.message(f"{cm.NODE_NAMES[_SETPOINT_IDS[cid]]}_SETPOINT").codec
-                    spindle = codec.unpack(self._frames[cid])[i]
             self.ticks.append(Tick(self._sync, self._last,
-                                   tuple(self._frames.get(c, b"") for c in ids), spindle))
+                                   tuple(self._frames.get(c, b"") for c in _SETPOINT_ORDER)))
         self._frames = {}
 
     def finish(self) -> list[Tick]:

@@ -21,7 +21,7 @@ error against the line's destination.
 from __future__ import annotations
 
 from collections.abc import Generator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -80,8 +80,6 @@ class ObstacleScenario(Scenario):
     Params = ObstacleParams
 
     def configure(self, cfg: Any) -> Any:
-        from dataclasses import replace
-
         # Ground truth every servo tick: the latencies are measured from it.
         return replace(cfg, probes=replace(cfg.probes, truth_every_ticks=1))
 
