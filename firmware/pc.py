@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
+from firmware import milling  # noqa: F401  (registers the `mill` verb)
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
 from firmware.verbs import VERBS, Verb

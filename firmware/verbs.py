@@ -31,6 +31,7 @@ class VerbContext(Protocol):
     q_meas: tuple[float, ...]  # positions latched at the last SYNC (ACCn_POSITION)
     servo_on: bool
     spindle_rpm: float
+    force_n: tuple[float, ...]  # force / torque block read from the DPM this tick (N, N m)
 
     def power_ok(self) -> bool: ...
     def all_enabled(self) -> bool: ...

@@ -1,0 +1,103 @@
+"""The cut path: burr-centre waypoints that mill a planned cavity, layer by layer.
+
+The plan describes the cavity in the CT (image) frame of the bone; registration gives the rigid
+transform from that frame to the robot's base frame (`CtPose`).  The cavity is a box with its
+edges and corners rounded by `corner_radius_m`, which must equal the burr's radius: that is the
+shape a ball burr mills exactly (the union of balls whose centres fill a box).  The cavity's
++z face is its open side, where the burr enters; its top should stand a little above the bone.
+
+Path (CT frame, docs/milling.md "Cut path"): the burr centre stays in the box shrunk by the burr
+radius.  Layers are horizontal, equally spaced at most `layer_depth_m` apart, from just below
+the cavity's top down to the floor; in each layer the centre rasters straight lines along x,
+`stepover_m` at most apart in y, alternating direction (a zig-zag), and the next layer runs the
+lines in reverse order, so each layer starts with a vertical plunge where the last one ended.
+The path starts and ends `clearance_m` above the cavity's top.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+Point = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Cavity:
+    """A planned cavity in the CT frame: box lo..hi (m) with edges rounded by corner_radius_m."""
+
+    lo_m: Point
+    hi_m: Point
+    corner_radius_m: float
+
+    def __post_init__(self) -> None:
+        for a in range(3):
+            if self.hi_m[a] - self.lo_m[a] < 2.0 * self.corner_radius_m - 1e-12:
+                raise ValueError(f"cavity: extent along axis {a} is smaller than twice the "
+                                 f"corner radius {self.corner_radius_m}")
+        if not self.corner_radius_m > 0.0:
+            raise ValueError("cavity: corner_radius_m must be positive")
+
+    def sdf(self, p: Point) -> float:
+        """Signed distance (m) of CT point p from the cavity surface, negative inside."""
+        rc = self.corner_radius_m
+        q = [abs(p[a] - 0.5 * (self.lo_m[a] + self.hi_m[a]))
+             - (0.5 * (self.hi_m[a] - self.lo_m[a]) - rc) for a in range(3)]
+        outside = math.sqrt(sum(max(c, 0.0) ** 2 for c in q))
+        return outside + min(max(q), 0.0) - rc
+
+
+@dataclass(frozen=True)
+class CtPose:
+    """Rigid transform CT -> base: p_base = rotation @ p_ct + translation_m (rows of R)."""
+
+    rotation: tuple[Point, Point, Point] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    translation_m: Point = (0.0, 0.0, 0.0)
+
+    def apply(self, p: Point) -> Point:
+        """The base-frame point of CT point p."""
+        r, t = self.rotation, self.translation_m
+        return tuple(r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + t[i]
+                     for i in range(3))  # type: ignore[return-value]
+
+
+def _spaced(a: float, b: float, step: float) -> list[float]:
+    """Equally spaced values from a to b (both included), at most step apart."""
+    n = max(1, math.ceil(abs(b - a) / step - 1e-9))
+    return [a + (b - a) * k / n for k in range(n + 1)]
+
+
+def cut_path(cavity: Cavity, tool_radius_m: float, layer_depth_m: float, stepover_m: float,
+             clearance_m: float) -> tuple[Point, ...]:
+    """Burr-centre waypoints (CT frame) milling `cavity` with a ball burr of `tool_radius_m`."""
+    r = tool_radius_m
+    if abs(cavity.corner_radius_m - r) > 1e-9:
+        raise ValueError(f"cavity: corner_radius_m {cavity.corner_radius_m} must equal the "
+                         f"burr radius {r} (the shape a ball burr mills)")
+    if not (layer_depth_m > 0.0 and 0.0 < stepover_m <= 2.0 * r and clearance_m >= 0.0):
+        raise ValueError("layer_depth_m > 0, 0 < stepover_m <= burr diameter, clearance_m >= 0")
+    (x0, y0, z0), (x1, y1, _z1) = ([c + r for c in cavity.lo_m], [c - r for c in cavity.hi_m])
+    top = cavity.hi_m[2]
+    ys = _spaced(y0, y1, stepover_m) if y1 - y0 > 1e-12 else [y0]
+    xs = (x0, x1)
+    safe = top + clearance_m
+    path: list[Point] = [(x0, ys[0], safe)]
+    order = ys
+    for level in _spaced(top, z0, layer_depth_m)[1:]:
+        for j, y in enumerate(order):
+            a, b = (xs if j % 2 == 0 else xs[::-1])
+            path.append((a, y, level))
+            path.append((b, y, level))
+        # Next layer: the same lines in reverse order, starting where this one ended.
+        order = order[::-1]
+        xs = (path[-1][0], x1 if path[-1][0] == x0 else x0)
+    path.append((path[-1][0], path[-1][1], safe))
+    return _drop_repeats(path)
+
+
+def _drop_repeats(path: list[Point]) -> tuple[Point, ...]:
+    out = [path[0]]
+    for p in path[1:]:
+        if math.dist(p, out[-1]) > 1e-12:
+            out.append(p)
+    return tuple(out)

@@ -1,0 +1,198 @@
+"""The `mill` verb: mill a planned cavity with force-controlled velocity (paper section 5).
+
+The operator's `MillCavity` command carries the plan's cavity (CT frame), the registration
+(CT -> base) and the milling settings.  The verb
+
+1. generates the cut path (`firmware.cutpath`) and checks every waypoint is reachable within
+   the joint limits, before anything moves;
+2. starts the cutter spindle on ACC 3 and holds for `spinup_s`, so the burr is up to speed
+   before it enters bone (there is no tachometer: the ACC reports the commanded speed only);
+3. runs the path's straight segments one after another, each planned as usual
+   (`firmware.trajectory.plan_line`, at rest at both ends), evaluated at the warped time of
+   `firmware.timewarp.TimeWarp`: with `fcv` the velocity follows the force, without it the
+   warp is off and the plan runs at the constant feed;
+4. stops the spindle.
+
+A pause or fault aborts it; the PC stops the spindle then (`PcFirmware._supervise`), and
+`abort` stops it as well.  The force is the magnitude of the force vector from the PC's DPM
+read minus the reading at the verb's start (tool in free space, same orientation, spindle
+stopped), so the tool's weight and the sensor's offset do not count as cutting force.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+from firmware import kinematics as kin
+from firmware.commands import Command
+from firmware.cutpath import Cavity, CtPose, cut_path
+from firmware.timewarp import TimeWarp, WarpGains, WarpLimits, derive_gains
+from firmware.trajectory import Trajectory, plan_line
+from firmware.verbs import Verb, VerbContext, register
+
+
+@dataclass(frozen=True)
+class MillSettings:
+    """How a cavity is milled (the `mill` configuration section; docs/milling.md).
+
+    fcv                       force-controlled velocity (time warp); false: constant feed
+    max_force_n               MaxForce of the warp
+    tool_stiffness_n_per_m    stiffness seen at the burr (burr shaft, sensor, arm in series)
+    v_max_m_s                 requested path speed with fcv (limited by `derive_gains`)
+    a_max_m_s2                path acceleration and deceleration
+    hardest_bone_n_s_per_m    cutting force per feed rate of the hardest bone, burr fully
+                              engaged, as the user measured it: sets the constant feed
+    feed_margin               constant feed = feed_margin * max_force_n / hardest_bone
+    spindle_rpm, spinup_s     cutter speed and the hold that brings it up to speed
+    burr_radius_m             radius of the ball burr (the cut path's offset)
+    layer_depth_m, stepover_m, clearance_m   the cut path (firmware.cutpath)
+    cavity_size_m             the `mill` scenario's cavity (x, y, depth below the bone top)
+    """
+
+    fcv: bool = True
+    max_force_n: float = 30.0
+    tool_stiffness_n_per_m: float = 1.5e5
+    v_max_m_s: float = 0.03
+    a_max_m_s2: float = 0.5
+    hardest_bone_n_s_per_m: float = 6000.0
+    feed_margin: float = 0.8
+    spindle_rpm: float = 30000.0
+    spinup_s: float = 1.0
+    burr_radius_m: float = 0.003
+    layer_depth_m: float = 0.002
+    stepover_m: float = 0.002
+    clearance_m: float = 0.004
+    cavity_size_m: tuple[float, float, float] = (0.020, 0.014, 0.010)
+
+    def __post_init__(self) -> None:
+        positive = ("max_force_n", "tool_stiffness_n_per_m", "v_max_m_s", "a_max_m_s2",
+                    "hardest_bone_n_s_per_m", "spindle_rpm", "burr_radius_m",
+                    "layer_depth_m", "stepover_m")
+        for name in positive:
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+        if not 0.0 < self.feed_margin <= 1.0:
+            raise ValueError(f"feed_margin: must be in (0, 1], got {self.feed_margin}")
+        if self.spinup_s < 0.0 or self.clearance_m < 0.0:
+            raise ValueError("spinup_s and clearance_m: must be >= 0")
+        if self.stepover_m > 2.0 * self.burr_radius_m:
+            raise ValueError("stepover_m: must not exceed the burr diameter")
+        if any(not s > 0.0 for s in self.cavity_size_m):
+            raise ValueError("cavity_size_m: every extent must be > 0")
+
+    @property
+    def constant_feed_m_s(self) -> float:
+        """The feed a careful user picks for the hardest bone (paper section 5.0)."""
+        return self.feed_margin * self.max_force_n / self.hardest_bone_n_s_per_m
+
+
+@dataclass(frozen=True)
+class MillCavity(Command):
+    """Mill `cavity` (CT frame) registered by `ct_pose`, with `settings`; the burr stays
+    vertical (pitch 0) at yaw `yaw_rad`."""
+
+    verb: ClassVar[str] = "mill"
+    cavity: Cavity = Cavity((0.0, 0.0, 0.0), (0.01, 0.01, 0.01), 0.003)
+    ct_pose: CtPose = CtPose()
+    settings: MillSettings = MillSettings()
+    yaw_rad: float = 0.0
+
+
+def plan_gains(s: MillSettings, period_s: float) -> WarpGains:
+    """Path speed, acceleration, R and Q for `s` (the constant feed when fcv is off)."""
+    if s.fcv:
+        return derive_gains(WarpLimits(s.max_force_n, s.tool_stiffness_n_per_m, period_s,
+                                       s.v_max_m_s, s.a_max_m_s2))
+    return WarpGains(v_m_s=s.constant_feed_m_s, a_m_s2=s.a_max_m_s2, r_per_n=0.0,
+                     q_n_per_s=math.inf, eps=1.0)
+
+
+@register("mill")
+class MillVerb(Verb):
+    states = ("servo",)
+    needs_servo = True
+    moves = True
+
+    def start(self, ctx: VerbContext) -> bool:
+        c: MillCavity = self.command
+        s = c.settings
+        rot = c.ct_pose.rotation
+        if abs(rot[2][2] - 1.0) > 1e-6:
+            self.reason = "the cavity's entry axis (CT z) must be vertical in the base frame"
+            return False
+        try:
+            pts = cut_path(c.cavity, s.burr_radius_m, s.layer_depth_m, s.stepover_m,
+                           s.clearance_m)
+        except ValueError as e:
+            self.reason = str(e)
+            return False
+        self.poses = [(*c.ct_pose.apply(p), c.yaw_rad, 0.0) for p in pts]
+        q = ctx.q_cmd
+        for pose in self.poses:
+            try:
+                q = kin.ik(pose, ctx.cfg.kin, q)
+            except kin.IkError as e:
+                self.reason = f"unreachable: {e}"
+                return False
+            for i, (lo, hi) in enumerate(ctx.cfg.joint_limits):
+                if not lo <= q[i] <= hi:
+                    self.reason = f"joint {i} limit at {pose[:3]}: {q[i]:.4f}"
+                    return False
+        self.gains = plan_gains(s, ctx.dt_s)
+        self.warp = TimeWarp(self.gains, s.max_force_n, ctx.dt_s, enabled=s.fcv)
+        self.tare = tuple(ctx.force_n[:3])
+        self.spin_left_s = s.spinup_s
+        self.segment = -1
+        self.tau_s = 0.0
+        self.traj: Trajectory | None = None
+        self.from_pose = kin.fk(ctx.q_cmd, ctx.cfg.kin)
+        ctx.hal.report("mill_plan", waypoints=len(self.poses), v_m_s=self.gains.v_m_s,
+                       a_m_s2=self.gains.a_m_s2, r_per_n=self.gains.r_per_n,
+                       q_n_per_s=self.gains.q_n_per_s, fcv=s.fcv)
+        return True
+
+    def _next_segment(self) -> bool:
+        """Plan the next straight segment; False when the path is done."""
+        self.segment += 1
+        if self.segment >= len(self.poses):
+            return False
+        start = self.from_pose if self.traj is None else self.traj.goal
+        g = self.gains
+        self.traj = plan_line(start, self.poses[self.segment], g.v_m_s, g.a_m_s2)
+        return True
+
+    def force_n(self, ctx: VerbContext) -> float:
+        """Magnitude of the force vector relative to the tare taken at the start."""
+        f = ctx.force_n
+        t = self.tare
+        return math.sqrt((f[0] - t[0]) ** 2 + (f[1] - t[1]) ** 2 + (f[2] - t[2]) ** 2)
+
+    def step(self, ctx: VerbContext) -> bool:
+        s: MillSettings = self.command.settings
+        ctx.spindle_rpm = s.spindle_rpm
+        if self.spin_left_s > 1e-9:
+            self.spin_left_s -= ctx.dt_s
+            return False
+        if self.traj is None:
+            self._next_segment()
+        self.tau_s += self.warp.step(self.force_n(ctx))
+        ctx.hal.probe("mill.force_n", self.warp.force_n)
+        ctx.hal.probe("mill.warp_rate", self.warp.rate)
+        # A segment ends at rest; the rest of this period's warped time runs on the next one.
+        while self.traj is not None and self.tau_s >= self.traj.duration_s:
+            self.tau_s -= self.traj.duration_s
+            if not self._next_segment():
+                ctx.q_next = kin.ik(self.traj.goal, ctx.cfg.kin, ctx.q_cmd)
+                ctx.spindle_rpm = 0.0
+                return True
+        try:
+            ctx.q_next = kin.ik(self.traj.at(self.tau_s), ctx.cfg.kin, ctx.q_cmd)
+        except kin.IkError as e:
+            ctx.spindle_rpm = 0.0
+            return self.fail(f"unreachable: {e}")
+        return False
+
+    def abort(self, ctx: VerbContext) -> None:
+        ctx.spindle_rpm = 0.0
