@@ -1,0 +1,178 @@
+"""Cut path from a CT-frame cavity, and the `mill` verb on a fake PC context."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from fakehal import FakeBoardHal
+
+from firmware import kinematics as kin
+from firmware.cutpath import Cavity, CtPose, cut_path
+from firmware.milling import MillCavity, MillSettings, MillVerb, plan_gains
+from firmware.pc import PcConfig
+
+R = 0.003
+CAV = Cavity((0.0, 0.0, -0.008), (0.016, 0.011, 0.001), R)
+
+
+def polyline_distance(p: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Distance of each row of p from the polyline (written out here, independently)."""
+    best = np.full(len(p), np.inf)
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        ab = b - a
+        u = np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(p - (a + u[:, None] * ab), axis=1))
+    return best
+
+
+def box_sdf(p: np.ndarray, lo, hi, rc) -> np.ndarray:
+    c, h = 0.5 * (np.array(lo) + np.array(hi)), 0.5 * (np.array(hi) - np.array(lo)) - rc
+    q = np.abs(p - c) - h
+    return np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(axis=1), 0) - rc
+
+
+@pytest.mark.parametrize("layer,stepover", [(0.002, 0.002), (0.0015, 0.001), (0.004, 0.004)])
+def test_path_sweeps_the_cavity_and_nothing_more(layer, stepover):
+    """The balls along the path stay inside the cavity (open at its top), and they reach
+    every cavity point deeper than the scallop left between passes and layers."""
+    path = np.array(cut_path(CAV, R, layer, stepover, 0.004))
+    open_top = (CAV.hi_m[0], CAV.hi_m[1], 1.0)
+    assert (box_sdf(path, CAV.lo_m, open_top, R) + R).max() <= 1e-9
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(CAV.lo_m, CAV.hi_m, (6000, 3))
+    sdf = box_sdf(pts, CAV.lo_m, CAV.hi_m, R)
+    cusp = max(R - math.sqrt(R * R - (s / 2) ** 2) for s in (layer, stepover))
+    deep = pts[sdf < -(cusp + 1e-6)]
+    assert len(deep) > 300
+    assert polyline_distance(deep, path).max() <= R
+    assert path[0][2] == path[-1][2] == pytest.approx(CAV.hi_m[2] + 0.004)
+
+
+def test_path_needs_the_burr_radius_corners():
+    with pytest.raises(ValueError, match="corner_radius_m"):
+        cut_path(replace(CAV, corner_radius_m=0.004), R, 0.002, 0.002, 0.004)
+
+
+def test_sdf_matches_a_box_and_its_rounded_corner():
+    assert CAV.sdf((0.008, 0.005, -0.008)) == pytest.approx(0.0)       # floor
+    assert CAV.sdf((0.008, 0.005, -0.004)) == pytest.approx(-0.004)
+    # A corner of the floor: the rounding sphere centred R in from both faces.
+    assert CAV.sdf((0.0, 0.0, -0.008)) == pytest.approx(R * math.sqrt(3) - R)
+
+
+# The cutter on the nominal arm, with the plant's joint travel (the system derives both).
+PC_CFG = PcConfig(kin=kin.KinematicParams(tool_offset_m=(0.0, 0.0, 0.28)),
+                  joint_limits=((-2.6, 2.6), (-2.5, 2.5), (0.2, 0.6), (-4.7, 4.7), (-1.7, 1.7)))
+
+
+class Ctx:
+    """The part of `VerbContext` the mill verb uses, run like the PC's loop."""
+
+    def __init__(self, q0) -> None:
+        self.cfg = PC_CFG
+        self.hal = FakeBoardHal()
+        self.dt_s = 0.0182
+        self.q_cmd = self.q_next = tuple(q0)
+        self.force_n = (0.5, -0.3, -8.8, 0.0, 0.0, 0.0)  # tool weight and offsets at rest
+        self.spindle_rpm = 0.0
+
+
+def start_pose() -> tuple[tuple[float, ...], CtPose]:
+    pose = CtPose(translation_m=(0.55, -0.005, 0.09))
+    first = pose.apply(cut_path(CAV, R, 0.002, 0.002, 0.004)[0])
+    return (*first, math.pi / 2, 0.0), pose
+
+
+def run(settings: MillSettings, force=lambda ctx: 0.0, ticks=20000):
+    """Drive the verb; `force(ctx)` is the cutting-force magnitude added to the tare."""
+    target, pose = start_pose()
+    ctx = Ctx(kin.ik(target, PC_CFG.kin, (0.0, 1.2, 0.3, 0.0, 0.0)))
+    verb = MillVerb(MillCavity(CAV, pose, settings, math.pi / 2))
+    assert verb.start(ctx), verb.reason
+    tare = ctx.force_n
+    log = []
+    for _ in range(ticks):
+        f = force(ctx)
+        ctx.force_n = (tare[0] + f, *tare[1:])
+        ctx.q_next = ctx.q_cmd
+        done = verb.step(ctx)
+        ctx.q_cmd = ctx.q_next
+        log.append((kin.fk(ctx.q_cmd, ctx.cfg.kin)[:3], ctx.spindle_rpm))
+        if done:
+            return verb, ctx, log
+    raise AssertionError("the verb did not finish")
+
+
+def test_spindle_up_to_speed_before_the_burr_moves_and_off_at_the_end():
+    s = MillSettings(spinup_s=0.5)
+    verb, ctx, log = run(s)
+    assert verb.ok
+    p = np.array([q for q, _ in log])
+    moved = np.flatnonzero(np.linalg.norm(p - p[0], axis=1) > 1e-7)
+    first_move_s = (moved[0] + 1) * ctx.dt_s
+    assert first_move_s > s.spinup_s
+    assert all(rpm == s.spindle_rpm for _, rpm in log[:-1])
+    assert ctx.spindle_rpm == 0.0
+    verb2 = MillVerb(verb.command)
+    ctx.spindle_rpm = 30000.0
+    verb2.abort(ctx)
+    assert ctx.spindle_rpm == 0.0
+
+
+@pytest.mark.parametrize("fcv", [True, False])
+def test_set_points_follow_the_path_forward_within_the_acceleration_limit(fcv):
+    """Under a bone-like force (proportional to speed, harder in a slab), the commanded tip
+    stays on the planned polyline, never moves back along it, and its speed changes per
+    tick by at most the acceleration limit (twice with fcv: plan and warp can add)."""
+    s = MillSettings(fcv=fcv, spinup_s=0.0)
+    _, pose = start_pose()
+    speed = {"v": 0.0, "last": None}
+
+    def bone(ctx):
+        p = np.array(kin.fk(ctx.q_cmd, ctx.cfg.kin)[:3])
+        if speed["last"] is not None:
+            speed["v"] = float(np.linalg.norm(p - speed["last"])) / ctx.dt_s
+        speed["last"] = p
+        hard = 6000.0 if p[2] > 0.09 - 0.001 else 1500.0
+        return hard * speed["v"] * 0.6
+
+    verb, ctx, log = run(s, bone)
+    p = np.array([q for q, _ in log])
+    path = np.array([pose.apply(c) for c in cut_path(CAV, R, 0.002, 0.002, 0.004)])
+    assert polyline_distance(p, path).max() < 1e-6
+    # Progress along the path from the segment each set-point lies on.
+    lengths = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    prog, k = [], 0
+    for q in p:
+        while k + 1 < len(lengths) and np.linalg.norm(q - path[k + 1]) < 1e-9:
+            k += 1
+        seg = path[k + 1] - path[k]
+        u = (q - path[k]) @ seg / (seg @ seg)
+        if u > 1 - 1e-9 and k + 1 < len(lengths):
+            k, u = k + 1, 0.0
+        prog.append(lengths[:k].sum() + u * lengths[k])
+    assert np.diff(prog).min() >= -1e-9
+    g = plan_gains(s, ctx.dt_s)
+    v = np.linalg.norm(np.diff(p, axis=0), axis=1) / ctx.dt_s
+    assert v.max() <= g.v_m_s * (1 + 1e-6)
+    assert np.abs(np.diff(v)).max() <= (2 if fcv else 1) * g.a_m_s2 * ctx.dt_s * 1.01
+
+
+def test_constant_feed_is_for_the_hardest_bone():
+    s = MillSettings(fcv=False, max_force_n=30.0, hardest_bone_n_s_per_m=6000.0,
+                     feed_margin=0.8)
+    assert plan_gains(s, 0.0182).v_m_s == pytest.approx(0.8 * 30.0 / 6000.0)
+
+
+def test_unreachable_cavity_is_rejected_before_moving():
+    _, pose = start_pose()
+    far = CtPose(translation_m=(1.5, 0.0, 0.09))
+    ctx = Ctx((0.0, 1.2, 0.3, 0.0, 0.0))
+    verb = MillVerb(MillCavity(CAV, far, MillSettings(), 0.0))
+    assert not verb.start(ctx)
+    assert "unreachable" in verb.reason
+    tilted = CtPose(rotation=((1, 0, 0), (0, 0, -1), (0, 1, 0)), translation_m=pose.translation_m)
+    assert not MillVerb(MillCavity(CAV, tilted, MillSettings(), 0.0)).start(ctx)
