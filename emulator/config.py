@@ -20,6 +20,7 @@ from emulator.boards.safety import AdcConfig
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
+from firmware.milling import MillSettings
 from firmware.pc import PcConfig
 from firmware.safety import SafetyConfig
 from plant.config import PlantConfig
@@ -116,6 +117,7 @@ class SystemConfig:
     servo: ServoTuning = field(default_factory=ServoTuning)
     probes: ProbeConfig = field(default_factory=ProbeConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    mill: MillSettings = field(default_factory=MillSettings)  # the `mill` verb's settings
 
     def validate(self) -> None:
         """Cross-field checks; ValueError naming the key."""

@@ -3,15 +3,19 @@
 The plan describes the cavity in the CT (image) frame of the bone; registration gives the rigid
 transform from that frame to the robot's base frame (`CtPose`).  The cavity is a box with its
 edges and corners rounded by `corner_radius_m`, which must equal the burr's radius: that is the
-shape a ball burr mills exactly (the union of balls whose centres fill a box).  The cavity's
-+z face is its open side, where the burr enters; its top should stand a little above the bone.
+shape a ball burr mills exactly (the union of balls whose centres fill a box).  The cavity is
+open upwards (+z), where the burr enters: `hi_m[2]` is where the cut starts, and should stand a
+little above the bone.
 
 Path (CT frame, docs/milling.md "Cut path"): the burr centre stays in the box shrunk by the burr
 radius.  Layers are horizontal, equally spaced at most `layer_depth_m` apart, from just below
 the cavity's top down to the floor; in each layer the centre rasters straight lines along x,
 `stepover_m` at most apart in y, alternating direction (a zig-zag), and the next layer runs the
-lines in reverse order, so each layer starts with a vertical plunge where the last one ended.
-The path starts and ends `clearance_m` above the cavity's top.
+lines in reverse order.  A layer is entered by a ramp, not a plunge: the burr descends along
+the layer's first line from the level above and then cuts that line again at its level.  (A
+vertical plunge would meet bone with the burr's dead centre along the arm's stiffest
+direction, the worst case for the force loop.)  The path starts `clearance_m` above the
+cavity's top, descends through air to the top, and ends `clearance_m` above it.
 """
 
 from __future__ import annotations
@@ -24,7 +28,8 @@ Point = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class Cavity:
-    """A planned cavity in the CT frame: box lo..hi (m) with edges rounded by corner_radius_m."""
+    """A planned cavity in the CT frame: box lo..hi (m) with edges rounded by corner_radius_m,
+    open above hi_m[2] (the walls continue upwards)."""
 
     lo_m: Point
     hi_m: Point
@@ -39,10 +44,12 @@ class Cavity:
             raise ValueError("cavity: corner_radius_m must be positive")
 
     def sdf(self, p: Point) -> float:
-        """Signed distance (m) of CT point p from the cavity surface, negative inside."""
+        """Signed distance (m) of CT point p from the cavity surface, negative inside.  The
+        cavity is open upwards: above `hi_m[2]` its walls go on (the burr enters there)."""
         rc = self.corner_radius_m
         q = [abs(p[a] - 0.5 * (self.lo_m[a] + self.hi_m[a]))
-             - (0.5 * (self.hi_m[a] - self.lo_m[a]) - rc) for a in range(3)]
+             - (0.5 * (self.hi_m[a] - self.lo_m[a]) - rc) for a in range(2)]
+        q.append(self.lo_m[2] + rc - p[2])
         outside = math.sqrt(sum(max(c, 0.0) ** 2 for c in q))
         return outside + min(max(q), 0.0) - rc
 
@@ -79,18 +86,22 @@ def cut_path(cavity: Cavity, tool_radius_m: float, layer_depth_m: float, stepove
     (x0, y0, z0), (x1, y1, _z1) = ([c + r for c in cavity.lo_m], [c - r for c in cavity.hi_m])
     top = cavity.hi_m[2]
     ys = _spaced(y0, y1, stepover_m) if y1 - y0 > 1e-12 else [y0]
-    xs = (x0, x1)
     safe = top + clearance_m
-    path: list[Point] = [(x0, ys[0], safe)]
+    cur = x0
+
+    def other(x: float) -> float:
+        return x1 if x == x0 else x0
+
+    path: list[Point] = [(x0, ys[0], safe), (x0, ys[0], top)]
     order = ys
     for level in _spaced(top, z0, layer_depth_m)[1:]:
-        for j, y in enumerate(order):
-            a, b = (xs if j % 2 == 0 else xs[::-1])
-            path.append((a, y, level))
-            path.append((b, y, level))
-        # Next layer: the same lines in reverse order, starting where this one ended.
-        order = order[::-1]
-        xs = (path[-1][0], x1 if path[-1][0] == x0 else x0)
+        # Ramp down along the layer's first line, then cut that line again at the level.
+        path += [(other(cur), order[0], level), (cur, order[0], level)]
+        for y in order[1:]:
+            path.append((cur, y, level))
+            cur = other(cur)
+            path.append((cur, y, level))
+        order = order[::-1]  # the next layer runs the lines back, from where this one ended
     path.append((path[-1][0], path[-1][1], safe))
     return _drop_repeats(path)
 

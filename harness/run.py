@@ -75,6 +75,7 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     cfg = apply_overrides(cfg, dict(spec.overrides))
     try:
         cfg.validate()
+        scenario.check(cfg)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if spec.faults:

@@ -61,6 +61,9 @@ def test_sdf_matches_a_box_and_its_rounded_corner():
     assert CAV.sdf((0.008, 0.005, -0.004)) == pytest.approx(-0.004)
     # A corner of the floor: the rounding sphere centred R in from both faces.
     assert CAV.sdf((0.0, 0.0, -0.008)) == pytest.approx(R * math.sqrt(3) - R)
+    # Open upwards: the wall continues above the top, with no rounding there.
+    assert CAV.sdf((0.0, 0.005, 0.001)) == pytest.approx(0.0)
+    assert CAV.sdf((-0.001, 0.005, 0.02)) == pytest.approx(0.001)
 
 
 # The cutter on the nominal arm, with the plant's joint travel (the system derives both).
@@ -143,16 +146,19 @@ def test_set_points_follow_the_path_forward_within_the_acceleration_limit(fcv):
     p = np.array([q for q, _ in log])
     path = np.array([pose.apply(c) for c in cut_path(CAV, R, 0.002, 0.002, 0.004)])
     assert polyline_distance(p, path).max() < 1e-6
-    # Progress along the path from the segment each set-point lies on.
+    # Progress along the path: the first segment, from the current one on, the set-point
+    # lies on.
     lengths = np.linalg.norm(np.diff(path, axis=0), axis=1)
     prog, k = [], 0
     for q in p:
-        while k + 1 < len(lengths) and np.linalg.norm(q - path[k + 1]) < 1e-9:
-            k += 1
-        seg = path[k + 1] - path[k]
-        u = (q - path[k]) @ seg / (seg @ seg)
-        if u > 1 - 1e-9 and k + 1 < len(lengths):
-            k, u = k + 1, 0.0
+        for j in range(k, min(k + 3, len(lengths))):
+            seg = path[j + 1] - path[j]
+            u = float(np.clip((q - path[j]) @ seg / (seg @ seg), 0.0, 1.0))
+            if np.linalg.norm(path[j] + u * seg - q) < 1e-7:
+                k = j
+                break
+        else:
+            raise AssertionError(f"set-point {q} is off the path")
         prog.append(lengths[:k].sum() + u * lengths[k])
     assert np.diff(prog).min() >= -1e-9
     g = plan_gains(s, ctx.dt_s)

@@ -79,6 +79,9 @@ class Scenario:
         """Scenario defaults applied before the user's overrides (tool, environment ...)."""
         return cfg
 
+    def check(self, cfg: Any) -> None:
+        """Reject a configuration this scenario cannot run (ValueError naming the key)."""
+
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
         """The SimPy process that drives the run; returning ends the run."""
         raise NotImplementedError

@@ -1,0 +1,134 @@
+"""Milling metrics from the plant's ground truth (docs/milling.md "Metrics").
+
+Inputs are the plant's record of where the spinning burr removed bone (`Plant.bone_swept()`:
+burr centre and radius at every removal), the true tip and true force series, the planned cavity
+(CT frame) and the true CT -> base pose.  Nothing here reads firmware state.
+
+* `overcut_mm`: the farthest any removal sphere reached outside the planned cavity, counting
+  only the part of the sphere inside the bone block (a burr above the bone cuts nothing).
+* `undercut_mm`: the deepest point inside the planned cavity (and inside the bone) that no
+  removal sphere reached, measured from the planned surface.
+* `cavity_rms_mm`: RMS over the planned surface (inside the bone) of the signed deviation of
+  the cut surface along the surface normal, positive where bone is left.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from firmware.cutpath import Cavity, CtPose
+
+GRID_M = 2.0e-4  # sampling of the planned cavity for undercut and RMS
+
+
+def cavity_sdf(cavity: Cavity, pose: CtPose, p_base: np.ndarray) -> np.ndarray:
+    """Signed distance (m, negative inside) of base-frame points (n, 3) from the cavity
+    (`Cavity.sdf`, open upwards)."""
+    r = np.asarray(pose.rotation, dtype=float)
+    p = (np.asarray(p_base, dtype=float) - np.asarray(pose.translation_m)) @ r  # R^T (p - t)
+    lo, hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
+    rc = cavity.corner_radius_m
+    q = np.abs(p - 0.5 * (lo + hi)) - (0.5 * (hi - lo) - rc)
+    q[:, 2] = lo[2] + rc - p[:, 2]
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    return outside + np.minimum(q.max(axis=1), 0.0) - rc
+
+
+def _unit_directions(n: int = 400) -> np.ndarray:
+    """Nearly uniform unit vectors (Fibonacci sphere)."""
+    k = np.arange(n) + 0.5
+    phi = np.arccos(1.0 - 2.0 * k / n)
+    theta = math.pi * (1.0 + 5.0 ** 0.5) * k
+    return np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi),
+                            np.cos(phi)])
+
+
+@dataclass(frozen=True)
+class CavityErrors:
+    """Cut cavity against the planned one (mm)."""
+
+    overcut_mm: float
+    undercut_mm: float
+    cavity_rms_mm: float
+    removal_spheres: int
+
+
+def cavity_errors(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np.ndarray,
+                  bone_hi_m: np.ndarray) -> CavityErrors:
+    """Overcut, undercut and RMS deviation of the swept burr volume (rows x, y, z, r)."""
+    swept = np.asarray(swept, dtype=float).reshape(-1, 4)
+    lo, hi = np.asarray(bone_lo_m, float), np.asarray(bone_hi_m, float)
+    if len(swept) == 0:
+        return CavityErrors(0.0, float("nan"), float("nan"), 0)
+    # Overcut: points on each removal sphere that lie in the bone block, judged by the sdf.
+    # A sphere reaches at most sdf(centre) + r outside (the sdf is 1-Lipschitz), so spheres
+    # are visited by that bound, and the search stops once no bound beats the worst found.
+    dirs = _unit_directions()
+    bound = cavity_sdf(cavity, pose, swept[:, :3]) + swept[:, 3]
+    order = np.argsort(-bound)
+    over = 0.0
+    for start in range(0, len(order), 256):
+        chunk = order[start:start + 256]
+        if bound[chunk[0]] <= over:
+            break
+        c = swept[chunk]
+        pts = (c[:, None, :3] + c[:, 3, None, None] * dirs[None]).reshape(-1, 3)
+        inside = np.all((pts >= lo) & (pts <= hi), axis=1)
+        if inside.any():
+            over = max(over, float(cavity_sdf(cavity, pose, pts[inside]).max()))
+    # Planned cavity inside the bone, sampled on a grid in the CT frame.
+    c_lo, c_hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
+    axes = [np.arange(c_lo[a] + 0.5 * GRID_M, c_hi[a], GRID_M) for a in range(3)]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    rot = np.asarray(pose.rotation, dtype=float)
+    pts = g @ rot.T + np.asarray(pose.translation_m)
+    pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
+    s = cavity_sdf(cavity, pose, pts)
+    keep = s <= 0.5 * GRID_M
+    pts, s = pts[keep], s[keep]
+    tree = cKDTree(swept[:, :3])
+    dist, idx = tree.query(pts)
+    d = dist - swept[idx, 3]          # > 0: no removal sphere reached the point
+    uncut = (d > 0.0) & (s < 0.0)
+    under = float((-s[uncut]).max()) if uncut.any() else 0.0
+    surface = np.abs(s) <= 0.5 * GRID_M
+    dev = d[surface] - s[surface]     # where the cut surface lies along the normal
+    rms = float(np.sqrt(np.mean(dev * dev))) if surface.any() else float("nan")
+    return CavityErrors(max(over, 0.0) * 1e3, under * 1e3, rms * 1e3, len(swept))
+
+
+def path_progress(tip: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Arc length (m) along the polyline `path` of each tip sample, following the samples in
+    order: the current segment only ever advances, to the next one while that is no farther."""
+    seg_a, seg_b = path[:-1], path[1:]
+    lengths = np.linalg.norm(seg_b - seg_a, axis=1)
+    start = np.concatenate([[0.0], np.cumsum(lengths)])
+
+    def project(p: np.ndarray, k: int) -> tuple[float, float]:
+        ab = seg_b[k] - seg_a[k]
+        u = float(np.clip((p - seg_a[k]) @ ab / max(float(ab @ ab), 1e-30), 0.0, 1.0))
+        return u, float(np.linalg.norm(seg_a[k] + u * ab - p))
+
+    out = np.empty(len(tip))
+    k = 0
+    for i, p in enumerate(tip):
+        u, dk = project(p, k)
+        while k + 1 < len(seg_a):
+            u2, d2 = project(p, k + 1)
+            if d2 > dk:
+                break
+            k, u, dk = k + 1, u2, d2
+        out[i] = start[k] + u * lengths[k]
+    return out
+
+
+def windowed_rates(t_s: np.ndarray, x: np.ndarray, window: int) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """Finite-difference rates of x over `window` samples: (mid times, rates)."""
+    dt = t_s[window:] - t_s[:-window]
+    rate = (x[window:] - x[:-window]) / (dt[:, None] if x.ndim == 2 else dt)
+    return 0.5 * (t_s[window:] + t_s[:-window]), rate
