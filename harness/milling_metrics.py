@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 from firmware.cutpath import Cavity, CtPose
 
 GRID_M = 2.0e-4  # sampling of the planned cavity for undercut and RMS
+REVERSAL_ZONE_M = 1.0e-3   # around a waypoint where the path turns back (see reversal_zone)
 
 
 def cavity_sdf(cavity: Cavity, pose: CtPose, p_base: np.ndarray) -> np.ndarray:
@@ -103,7 +104,9 @@ def cavity_errors(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np
 
 def path_progress(tip: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Arc length (m) along the polyline `path` of each tip sample, following the samples in
-    order: the current segment only ever advances, to the next one while that is no farther."""
+    order: the current segment only ever advances, to the next one when the tip is nearer to
+    it.  Where the path turns back on itself (a ramp followed by its line run back) the
+    projection is ambiguous within the tracking error: `reversal_zone` marks those samples."""
     seg_a, seg_b = path[:-1], path[1:]
     lengths = np.linalg.norm(seg_b - seg_a, axis=1)
     start = np.concatenate([[0.0], np.cumsum(lengths)])
@@ -119,7 +122,7 @@ def path_progress(tip: np.ndarray, path: np.ndarray) -> np.ndarray:
         u, dk = project(p, k)
         while k + 1 < len(seg_a):
             u2, d2 = project(p, k + 1)
-            if d2 > dk:
+            if d2 >= dk:
                 break
             k, u, dk = k + 1, u2, d2
         out[i] = start[k] + u * lengths[k]
@@ -132,3 +135,15 @@ def windowed_rates(t_s: np.ndarray, x: np.ndarray, window: int) -> tuple[np.ndar
     dt = t_s[window:] - t_s[:-window]
     rate = (x[window:] - x[:-window]) / (dt[:, None] if x.ndim == 2 else dt)
     return 0.5 * (t_s[window:] + t_s[:-window]), rate
+
+
+def reversal_zone(tip: np.ndarray, path: np.ndarray, radius_m: float = REVERSAL_ZONE_M
+                  ) -> np.ndarray:
+    """True for tip samples within `radius_m` of a waypoint where the path turns by more than
+    90 degrees: there progress along it is not defined to better than the tracking error."""
+    d_in, d_out = path[1:-1] - path[:-2], path[2:] - path[1:-1]
+    sharp = path[1:-1][np.einsum("ij,ij->i", d_in, d_out) < 0.0]
+    if len(sharp) == 0:
+        return np.zeros(len(tip), dtype=bool)
+    dist, _ = cKDTree(sharp).query(tip)
+    return dist < radius_m

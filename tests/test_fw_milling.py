@@ -182,3 +182,44 @@ def test_unreachable_cavity_is_rejected_before_moving():
     assert "unreachable" in verb.reason
     tilted = CtPose(rotation=((1, 0, 0), (0, 0, -1), (0, 1, 0)), translation_m=pose.translation_m)
     assert not MillVerb(MillCavity(CAV, tilted, MillSettings(), 0.0)).start(ctx)
+
+
+def test_pause_while_milling_stops_the_spindle_on_the_wire():
+    """The SP's force pause mid-cut: the PC aborts the mill verb and the spindle speed it
+    sends to ACC 3 drops to zero at once (what ACC 3 receives, not a firmware variable)."""
+    from test_fw_pc import World, _ready
+
+    from firmware import canmatrix as cm
+    from firmware.commands import ServoOn
+
+    cfg = replace(PC_CFG, joint_limits=((-2.6, 2.6), (-2.6, 2.6), (-0.3, 0.05), (-4.7, 4.7),
+                                        (-1.7, 1.7)))
+    w = World(cfg, q0=(0.3, 1.2, -0.1, 0.0, 0.0))
+    _ready(w)
+    w.power = True
+    w.pc_hal.pendant.append(ServoOn())
+    for _ in range(10):
+        w.tick()
+    x, y, z = kin.fk(tuple(w.q_actual), cfg.kin)[:3]
+    first = cut_path(CAV, R, 0.002, 0.002, 0.004)[0]
+    pose = CtPose(translation_m=(x - first[0], y - first[1], z - first[2]))
+    w.pc_hal.pendant.append(MillCavity(CAV, pose, MillSettings(spinup_s=0.2), 0.0))
+    sp_codec = cm.message("ACC3_SETPOINT").codec
+
+    def spindle_on_wire() -> float:
+        frames = [d for i, d in w.pc_hal.sent if i == cm.RPDO_BASE[0] + cm.NODE_ACC3]
+        return sp_codec.unpack(frames[-1])[1] * cm.RPM_SCALE
+
+    for _ in range(40):
+        w.tick()
+    assert w.pc.verb is not None and w.pc.verb.name == "mill"
+    assert spindle_on_wire() == pytest.approx(30000.0)
+    w.sp_running = False
+    for _ in range(3):  # a hard push on the tool: the SP raises its pause flag
+        for _ in range(18):
+            w.t += 1_000_000
+            w.sp.on_sample((0, 0, 600, 0, 0, 0))  # 59 N: above pause, below stop
+        w.tick()
+    assert w.pc.state == "paused"
+    assert "verb_abort" in w.kinds()
+    assert spindle_on_wire() == 0.0

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from firmware.cutpath import Cavity, CtPose, cut_path
-from harness.milling_metrics import cavity_errors, cavity_sdf, path_progress
+from harness.milling_metrics import cavity_errors, cavity_sdf, path_progress, reversal_zone
 
 R = 0.003
 CAV = Cavity((0.0, 0.0, 0.0), (0.014, 0.010, 0.009), R)   # top 1 mm above the bone
@@ -76,3 +76,24 @@ def test_progress_follows_a_zigzag_forward():
     pts = np.array(pts) + rng.normal(0, 1e-4, (len(s), 3)) * [0, 0, 1]  # off the plane
     prog = path_progress(pts, path)
     assert np.abs(prog - s).max() < 3e-4
+
+
+def test_progress_through_a_ramp_and_its_line_run_back():
+    """A ramp down along a line followed by the same line at the lower level: away from the
+    turn-back the progress never decreases, and it ends at the path's length."""
+    path = np.array([[0, 0, 0.002], [0.006, 0, 0], [0, 0, 0]], dtype=float)
+    ramp = np.linalg.norm(path[1] - path[0])
+    s = np.linspace(0, ramp + 0.006, 400)
+    pts = []
+    for v in s:
+        if v <= ramp:
+            pts.append(path[0] + (path[1] - path[0]) * v / ramp)
+        else:
+            pts.append(path[1] + (path[2] - path[1]) * (v - ramp) / 0.006)
+    pts = np.array(pts) + [0.0, 5e-5, 0.0]           # 0.05 mm off the path, sideways
+    prog = path_progress(pts, path)
+    zone = reversal_zone(pts, path)
+    assert 0 < zone.sum() < len(pts) // 4
+    assert np.diff(prog)[~zone[1:]].min() >= -1e-12
+    assert prog[-1] == pytest.approx(ramp + 0.006, abs=1e-4)
+    assert not reversal_zone(pts, np.array([[0, 0, 0], [0.01, 0, 0], [0.01, 0.002, 0]])).any()

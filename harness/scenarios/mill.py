@@ -22,7 +22,7 @@ import simpy
 from firmware.commands import MoveLinear, ServoOff, ServoOn
 from firmware.cutpath import Cavity, CtPose, cut_path
 from firmware.milling import MillCavity, MillSettings
-from harness.milling_metrics import cavity_errors, path_progress, windowed_rates
+from harness.milling_metrics import cavity_errors, path_progress, reversal_zone, windowed_rates
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
 
@@ -132,6 +132,9 @@ def mill_metrics(system: Any) -> dict[str, Any]:
     path = base_path(cfg)
     prog = path_progress(tip[sel], path)
     _, v_path = windowed_rates(t[sel], prog, RATE_WINDOW)
+    # Where the path turns back on itself (layer ramps) progress is ambiguous: leave it out.
+    zone = reversal_zone(tip[sel], path)
+    v_path = v_path[~(zone[RATE_WINDOW:] | zone[:-RATE_WINDOW])]
     tv, v = windowed_rates(t[sel], tip[sel], RATE_WINDOW)
     _, acc = windowed_rates(tv, v, RATE_WINDOW)
     out.update(

@@ -1,0 +1,56 @@
+"""The `mill` scenario end to end: force-controlled velocity against the constant feed."""
+
+from __future__ import annotations
+
+import pytest
+
+from harness.cli import main
+from harness.run import RunSpec, execute
+
+SMALL = ("mill.cavity_size_m", "0.010,0.008,0.007")  # 3 layers, 2 passes: cortex, then core
+
+
+@pytest.fixture(scope="module")
+def both_feeds():
+    runs = {}
+    for fcv in (True, False):
+        spec = RunSpec("mill", seed=3, overrides=(SMALL, ("mill.fcv", str(fcv).lower())))
+        runs[fcv] = execute(spec)
+    return runs
+
+
+@pytest.mark.slow
+def test_force_control_mills_the_same_path_faster_within_max_force(both_feeds):
+    """Same path, same bone: at least 30 % faster with force-controlled velocity, the true
+    force at or below MaxForce in both runs, the tool never going back along the path."""
+    fcv, const = both_feeds[True], both_feeds[False]
+    for r in (fcv, const):
+        assert r.outcome == "completed", r.error
+        m = r.metrics
+        assert m["peak_force_n"] <= m["max_force_n"]
+        assert m["min_path_velocity_mm_s"] > -0.5    # 20 ms differences of the true tip
+        assert m["removal_spheres"] > 50
+    assert const.metrics["mill_time_s"] >= 1.3 * fcv.metrics["mill_time_s"]
+    vol_f, vol_c = fcv.metrics["removed_volume_mm3"], const.metrics["removed_volume_mm3"]
+    assert vol_f == pytest.approx(vol_c, rel=0.05)   # the same cavity was cut
+
+
+@pytest.mark.slow
+def test_cavity_close_to_plan(both_feeds):
+    """With the true registration the cut cavity stays within a millimetre of the plan."""
+    for r in both_feeds.values():
+        m = r.metrics
+        assert 0.0 <= m["overcut_mm"] < 1.0
+        assert 0.0 <= m["undercut_mm"] < 1.0
+        assert m["cavity_rms_mm"] < 0.5
+
+
+@pytest.mark.parametrize("arg,needle", [
+    ("mill.fcv=maybe", "mill.fcv"),
+    ("mill.cavity_size_m=0.2,0.01,0.01", "mill.cavity_size_m"),
+    ("mill.feed_margin=1.5", "feed_margin"),
+])
+def test_bad_mill_settings_are_one_line_exit_2(arg, needle, capsys, tmp_path):
+    assert main(["run", "mill", "--set", arg, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
