@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from firmware.cutpath import Cavity, CtPose
 
 GRID_M = 2.0e-4  # sampling of the planned cavity for undercut and RMS
-REVERSAL_ZONE_M = 1.0e-3   # around a waypoint where the path turns back (see reversal_zone)
+REVERSAL_TOL_M = 3.0e-4    # reversal_zone: segments closer than this are not told apart
 
 
 def cavity_sdf(cavity: Cavity, pose: CtPose, p_base: np.ndarray) -> np.ndarray:
@@ -137,13 +137,20 @@ def windowed_rates(t_s: np.ndarray, x: np.ndarray, window: int) -> tuple[np.ndar
     return 0.5 * (t_s[window:] + t_s[:-window]), rate
 
 
-def reversal_zone(tip: np.ndarray, path: np.ndarray, radius_m: float = REVERSAL_ZONE_M
+def reversal_zone(tip: np.ndarray, path: np.ndarray, tolerance_m: float = REVERSAL_TOL_M
                   ) -> np.ndarray:
-    """True for tip samples within `radius_m` of a waypoint where the path turns by more than
-    90 degrees: there progress along it is not defined to better than the tracking error."""
-    d_in, d_out = path[1:-1] - path[:-2], path[2:] - path[1:-1]
-    sharp = path[1:-1][np.einsum("ij,ij->i", d_in, d_out) < 0.0]
-    if len(sharp) == 0:
-        return np.zeros(len(tip), dtype=bool)
-    dist, _ = cKDTree(sharp).query(tip)
-    return dist < radius_m
+    """True for tip samples near a waypoint where the path turns back (by more than 90
+    degrees): within the distance at which the incoming and outgoing segments are still less
+    than `tolerance_m` apart (tolerance / sin of the angle between them, at most the shorter
+    segment), progress along the path is not defined to better than the tracking error."""
+    out = np.zeros(len(tip), dtype=bool)
+    for k in range(1, len(path) - 1):
+        d_in, d_out = path[k] - path[k - 1], path[k + 1] - path[k]
+        l_in, l_out = float(np.linalg.norm(d_in)), float(np.linalg.norm(d_out))
+        cos = float(d_in @ d_out) / (l_in * l_out)
+        if cos >= 0.0:
+            continue
+        sin = math.sqrt(max(1.0 - cos * cos, 0.0))
+        radius = min(tolerance_m / max(sin, 1e-9), l_in, l_out)
+        out |= np.linalg.norm(tip - path[k], axis=1) < radius
+    return out
