@@ -26,7 +26,9 @@ cutter is turned off, set-points freeze, and the automatic back-off starts:
        current position (the command re-planned from here).
 Resuming restores the cutter speed (with `spinup_s` to reach it) and ramps the interrupted
 verb's time rate from 0 to 1 over `resume_ramp_s`, so the path continues without a
-velocity step.  A pause during the recovery keeps the original interruption (or, once the
+velocity step.  A verb without a path parameter `t_s` (the `mill` verb keeps its own
+progress) resumes from its frozen set-point, stepping on from its own state, without the
+ramp.  A pause during the recovery keeps the original interruption (or, once the
 interrupted verb is running again, the new point on it).
 """
 
@@ -82,7 +84,7 @@ class Interrupted:
 
     verb: Verb
     command: cmd.Command
-    t_s: float | None  # the verb's path parameter at the interruption (None: not resumable)
+    t_s: float | None  # the verb's path parameter at the interruption (None: it has none)
     q: tuple[float, ...]  # joint set-point at the interruption
     pose: tuple[float, ...]  # tool pose (x, y, z, yaw, pitch) of q, nominal model
     spindle_rpm: float
@@ -302,9 +304,6 @@ class RecoverVerb(Verb):
         if it is None:
             self.reason = "no interrupted motion to recover"
             return False
-        if kind in (1, 2) and it.t_s is None:
-            self.reason = f"{it.verb.name} cannot be resumed at its interruption: use kind 3"
-            return False
         if ((ctx.state == "paused" or ctx.sp_status & dm.STATUS_PAUSE)
                 and not ctx.clear_pause()):
             self.reason = "pause not cleared: " + ctx.last_refusal
@@ -345,7 +344,8 @@ class RecoverVerb(Verb):
                 return self.fail(f"unreachable: {e}")
             if self.t_s >= self.ret.duration_s:
                 ctx.q_next = self.it.q  # exactly the interrupted set-point
-                self.it.verb.t_s = self.it.t_s
+                if self.it.t_s is not None:
+                    self.it.verb.t_s = self.it.t_s
                 self._begin_resume(ctx, self.it.verb)
             return False
         if self.phase == "spinup":

@@ -94,6 +94,7 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     cfg = apply_overrides(cfg, system_over)
     try:
         cfg.validate()
+        scenario.check(cfg)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if spec.faults:
