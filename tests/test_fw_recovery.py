@@ -197,3 +197,43 @@ def test_recover_is_rejected_without_an_interrupted_motion() -> None:
         w.tick()
     assert [d["reason"] for k, d in w.pc_hal.reports if k == "command_rejected"] == [
         "no interrupted motion to recover", "recovery kind must be one of (1, 2, 3), got 4"]
+
+
+def test_a_paused_mill_resumes_with_kind_1_and_finishes_its_path() -> None:
+    """A verb without a path parameter (`mill` keeps its own progress) resumes from its
+    frozen set-point: the cutter spins up again and the remaining path is milled."""
+    from dataclasses import replace
+
+    from test_fw_milling import CAV, PC_CFG, R
+
+    from firmware.cutpath import CtPose, cut_path
+    from firmware.milling import MillCavity, MillSettings
+
+    cfg = replace(PC_CFG, joint_limits=((-2.6, 2.6), (-2.6, 2.6), (-0.3, 0.05), (-4.7, 4.7),
+                                        (-1.7, 1.7)))
+    w = World(cfg, q0=(0.3, 1.2, -0.1, 0.0, 0.0))
+    _ready(w)
+    w.power = True
+    w.pc_hal.pendant.append(ServoOn())
+    for _ in range(10):
+        w.tick()
+    x, y, z = kin.fk(tuple(w.q_actual), cfg.kin)[:3]
+    pts = cut_path(CAV, R, 0.002, 0.002, 0.004)
+    pose = CtPose(translation_m=(x - pts[0][0], y - pts[0][1], z - pts[0][2]))
+    w.pc_hal.pendant.append(MillCavity(CAV, pose, MillSettings(spinup_s=0.2), 0.0))
+    for _ in range(60):
+        w.tick()
+    assert w.pc.verb is not None and w.pc.verb.name == "mill"
+    w.sp_running = False
+    for _ in range(2):  # a push on the tool: the SP raises its pause flag
+        for _ in range(18):
+            w.t += 1_000_000
+            w.sp.on_sample((0, 0, 600, 0, 0, 0))  # 59 N
+        w.tick()
+    assert w.pc.state == "paused"
+    w.sp_running = True  # the push is gone (World samples 0 N)
+    _run_until(w, lambda: w.pc.verb is None and w.pc.state == "paused", n=400)
+    w.pc_hal.pendant.append(Recover(1))
+    _run_until(w, lambda: "recovery_done" in w.kinds(), n=20000)
+    goal = pose.apply(pts[-1])
+    assert kin.fk(tuple(w.q_actual), cfg.kin)[:3] == pytest.approx(goal, abs=2e-6)
