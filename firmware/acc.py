@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass, field
 
 from firmware import canmatrix as cm
+from firmware import objdict as od
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
 from firmware.registers import wrap_delta32
 
@@ -37,7 +38,6 @@ FAULT_LIMIT = 2
 FAULT_AMP = 4  # overspeed: the amplifier is not doing what it is told (runaway)
 
 # CiA 301 / 402 emergency error codes.
-EMCY_NO_ERROR = 0x0000
 EMCY_FOLLOWING_ERROR = 0x8611
 EMCY_POSITION_LIMIT = 0x8612
 EMCY_OVERSPEED = 0x8400
@@ -46,6 +46,7 @@ _EMCY_CODE = {FAULT_FOLLOWING: EMCY_FOLLOWING_ERROR, FAULT_LIMIT: EMCY_POSITION_
 _FAULT_NAME = {FAULT_FOLLOWING: "following_error", FAULT_LIMIT: "joint_limit",
                FAULT_AMP: "overspeed"}
 _FERR_SCALE = {"rot": 1e-6, "lin": 1e-7, "rpm": 1.0}  # ACCn_STATUS ferr fixed point
+_EMCY_REGISTER = 0x81  # error register bits of an axis fault: generic + manufacturer-specific
 
 
 @dataclass(frozen=True)
@@ -136,6 +137,19 @@ class AccConfig:
             raise ValueError(f"ACC{self.node_id} channel kinds must be {kinds}")
 
 
+def acc_dictionary(cfg: AccConfig) -> od.NodeDictionary:
+    """The card's object dictionary: the standard objects, its PDOs and, in record 0x2200, each
+    position channel's following-error limit in the bus units of ACCn_STATUS.ferr."""
+    params = tuple(
+        od.Parameter(f"{c.name}_ferr_limit", od.UNSIGNED32,
+                     round(c.ferr_limit / _FERR_SCALE[c.kind]),
+                     f"following-error limit [{_FERR_SCALE[c.kind]:g} "
+                     f"{cm.KIND_UNIT[c.kind]}/bit]")
+        for c in cfg.channels if c.kind != "rpm")
+    return od.node_dictionary(cfg.node_id, params,
+                              heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000)
+
+
 class _Channel:
     """Run-time state of one channel (firmware variables, floats in output units)."""
 
@@ -197,7 +211,8 @@ class AccFirmware:
         self._tick_s = tick_s
         self._extrap_ns = cfg.extrapolate_max_ns
         self.ch = [_Channel(c, tick_s, cfg.overspeed_factor) for c in cfg.channels]
-        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
+        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset,
+                            acc_dictionary(cfg))
         self._dac_per_volt = ((1 << (cfg.dac_bits - 1)) - 1) / cfg.dac_volts
         self._dac_max = (1 << (cfg.dac_bits - 1)) - 1
         self._dac_lim = cfg.dac_volts
@@ -209,7 +224,6 @@ class AccFirmware:
         self._st_id = cm.TPDO_BASE[1] + cfg.node_id
         self._pos_codec = cm.message(f"{self.name}_POSITION").codec
         self._st_codec = cm.message(f"{self.name}_STATUS").codec
-        self._emcy_codec = cm.message(f"{self.name}_EMCY").codec
         self.t_sync_ns: int | None = None
         self.pc_period_est_ns = float(cfg.pc_period_ns)
         self._fault_reset_prev = False
@@ -313,9 +327,11 @@ class AccFirmware:
             self._on_sync()
         elif can_id == self._sp_id:
             if self.nmt.operational:
+                self.nmt.sdo.pdo_image(can_id, data)
                 self._on_setpoint(data)
         elif can_id == self._ctl_id:
             if self.nmt.operational:
+                self.nmt.sdo.pdo_image(can_id, data)
                 self._on_control(data)
         else:
             self.nmt.handle_frame(can_id, data)
@@ -359,9 +375,7 @@ class AccFirmware:
             c.emcy_sent |= bit
             detail = round(value / c.scale) if c.cfg.kind != "rpm" else round(value)
             detail = max(-(1 << 31), min((1 << 31) - 1, detail))
-            if self.nmt.emcy_allowed:
-                self.hal.can_send(cm.EMCY_BASE + self.node_id,
-                                  self._emcy_codec.pack(_EMCY_CODE[bit], 0x81, i, detail))
+            self.nmt.emcy.raise_error(_EMCY_CODE[bit], _EMCY_REGISTER, i, detail)
             self.hal.report("acc_fault", axis=c.cfg.name, fault=_FAULT_NAME[bit], value=value)
 
     # -- frames ------------------------------------------------------------------------------
@@ -380,9 +394,10 @@ class AccFirmware:
         if self.nmt.state != _OPERATIONAL:
             return
         hal = self.hal
-        hal.can_send(self._pos_id, self._pos_codec.pack(pos0, pos1))
+        pdo = self.nmt.pdo
+        pdo(self._pos_id, self._pos_codec.pack(pos0, pos1))
         f0, f1 = c0.faults, c1.faults
-        hal.can_send(self._st_id, self._st_codec.pack(
+        pdo(self._st_id, self._st_codec.pack(
             c0.active, bool(f0 & FAULT_FOLLOWING), bool(f0 & FAULT_LIMIT), bool(f0 & FAULT_AMP),
             c1.active, bool(f1 & FAULT_FOLLOWING), bool(f1 & FAULT_LIMIT), bool(f1 & FAULT_AMP),
             self._power, ferr0, ferr1))
@@ -446,7 +461,5 @@ class AccFirmware:
                 c.emcy_sent = 0
             if had:
                 self.hal.report("acc_fault_reset")
-                if self.nmt.emcy_allowed:
-                    self.hal.can_send(cm.EMCY_BASE + self.node_id,
-                                      self._emcy_codec.pack(EMCY_NO_ERROR, 0, 0xFF, 0))
+                self.nmt.emcy.clear()  # EMCY 0x0000 with the register that remains
         self._fault_reset_prev = bool(fault_reset)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
+from firmware import objdict as od
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
 from firmware.verbs import VERBS, Verb
@@ -61,6 +62,20 @@ class PcConfig:
     control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
 
 
+def pc_dictionary(cfg: PcConfig) -> od.NodeDictionary:
+    """The PC's object dictionary: the standard objects, SYNC producer (0x1005/0x1006),
+    heartbeat consumer (0x1016), its PDOs and the default pause threshold (0x2200)."""
+    hb_ms = cfg.consumer_timeout_ns // 1_000_000
+    return od.node_dictionary(
+        cfg.node_id,
+        (od.Parameter("pause_threshold_default", od.UNSIGNED16,
+                      round(cfg.pause_threshold_n / dm.FORCE_SCALE_N),
+                      f"force pause threshold [{dm.FORCE_SCALE_N:g} N/bit]"),),
+        heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000,
+        consumer_heartbeat=tuple((n, hb_ms) for n in (*cfg.acc_nodes, cfg.sp_node)),
+        sync_period_us=cfg.period_ns // 1000)
+
+
 class PcFirmware:
     """The PC's RT program (also the `VerbContext` of firmware.verbs)."""
 
@@ -68,7 +83,8 @@ class PcFirmware:
         self.cfg = cfg
         self.hal = hal
         self.dt_s = cfg.period_ns * 1e-9
-        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
+        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset,
+                            pc_dictionary(cfg))
         self.master = NmtMaster(hal, tuple(cfg.acc_nodes) + (cfg.sp_node,),
                                 cfg.boot_timeout_ns, cfg.consumer_timeout_ns)
         self._sp_codecs = {n: cm.message(f"{cm.NODE_NAMES[n]}_SETPOINT").codec
@@ -130,9 +146,14 @@ class PcFirmware:
 
     def on_tick(self) -> None:
         hal = self.hal
-        # SYNC first: every node latches its inputs at this instant.
+        if self.nmt.state == cm.STATE_BOOTUP:  # initialising after an NMT reset: silent
+            self.nmt.tick()
+            return
+        # SYNC first: every node latches its inputs at this instant.  SYNC is allowed in
+        # pre-operational and operational, not in stopped (CiA 301).
         self.sync_counter = self.sync_counter % 240 + 1
-        hal.can_send(cm.SYNC_ID, self._sync_codec.pack(self.sync_counter))
+        if self.nmt.state != cm.STATE_STOPPED:
+            hal.can_send(cm.SYNC_ID, self._sync_codec.pack(self.sync_counter))
         self.ticks += 1
         self._read_force()
         if self.master.tick():
@@ -146,6 +167,8 @@ class PcFirmware:
         self.nmt.tick()
 
     def on_frame(self, can_id: int, data: bytes) -> None:
+        if self.nmt.operational:
+            self.nmt.sdo.pdo_image(can_id, data)  # PDO contents for SDO reads (no-op otherwise)
         if can_id in self._pos:
             node, codec = self._pos[can_id]
             raw = codec.unpack(bytes(data))
@@ -221,6 +244,8 @@ class PcFirmware:
 
     def fault_reset(self) -> None:
         self._fault_reset_flag = True
+        for node in sorted(self.master.unexpected):  # the operator acknowledged: restart them
+            self.master.restart(node, "fault_reset")
         self._emcy_pending.clear()
         self._stale_reported = False
         self._stop_reported = False
@@ -304,6 +329,7 @@ class PcFirmware:
             self._enter_fault("emcy", node=node, code=code, axis=axis)
         if self.master.lost:
             self._enter_fault("node_lost", nodes=sorted(self.master.lost))
+        self._supervise_nmt()
         if self.stale_ticks >= self.cfg.stale_ticks_fault and not self._stale_reported:
             self._stale_reported = True
             self.hal.report("force_stale", ticks=self.stale_ticks)
@@ -325,6 +351,21 @@ class PcFirmware:
             self.spindle_rpm = 0.0
             self.state = "paused"
             self.hal.report("pause", force_n=self.force_mag_n)
+
+    def _supervise_nmt(self) -> None:
+        """Nodes another master reset or stopped, and the PC's own NMT state (docs/canopen.md).
+
+        With the servo on, any of them is a fault (axes that cannot be commanded).  A rebooted
+        node is then started again at once (servo off by now: harmless); a node stopped or
+        put pre-operational from outside stays so until the operator's FaultReset."""
+        if self.servo_on and not self.nmt.operational:
+            self._enter_fault("nmt_not_operational", state=self.nmt.state)
+        for node, state in sorted(self.master.unexpected.items()):
+            if self.servo_on:
+                self._enter_fault("node_reboot" if state == cm.STATE_BOOTUP
+                                  else "node_not_operational", node=node)
+            if state == cm.STATE_BOOTUP:
+                self.master.restart(node, "rebooted")
 
     def _run_verb(self) -> None:
         hal = self.hal
@@ -378,7 +419,7 @@ class PcFirmware:
                     raw.append(round(self.spindle_rpm / cm.RPM_SCALE))
                 else:
                     raw.append(round(q[idx] / cm.KIND_SCALE[kind]))
-            hal.can_send(cm.RPDO_BASE[0] + n, self._sp_codecs[n].pack(*raw))
+            self.nmt.pdo(cm.RPDO_BASE[0] + n, self._sp_codecs[n].pack(*raw))
         fr = 1 if self._fault_reset_flag else 0
         self._fault_reset_flag = False
         for n in self.cfg.acc_nodes:
@@ -394,7 +435,7 @@ class PcFirmware:
                     self._ctl_mismatch[n] = 0
             if want != self._ctl_sent.get(n) or resend:
                 self._ctl_seq[n] = (self._ctl_seq[n] + 1) & 0xFF
-                hal.can_send(cm.RPDO_BASE[1] + n, self._ctl_codecs[n].pack(*want,
+                self.nmt.pdo(cm.RPDO_BASE[1] + n, self._ctl_codecs[n].pack(*want,
                                                                            self._ctl_seq[n]))
                 self._ctl_sent[n] = want
         ctl = self._pc_control | (dm.CONTROL_CLEAR_PAUSE if self._clear_pause_pending else 0)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
+from firmware import objdict as od
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
 from firmware.dpm_map import (
     CONTROL_CLEAR_PAUSE,
@@ -108,6 +109,19 @@ class SafetyConfig:
             raise ValueError("the stop threshold must be higher than the pause threshold")
 
 
+def sp_dictionary(cfg: SafetyConfig) -> od.NodeDictionary:
+    """The SP's object dictionary; record 0x2200 holds its force thresholds, read-only: the
+    stop threshold is the SP's own configuration and no tool may write it."""
+    scale = dm.FORCE_SCALE_N
+    return od.node_dictionary(cfg.node_id, (
+        od.Parameter("stop_threshold", od.UNSIGNED16, round(cfg.stop_threshold_n / scale),
+                     f"force stop threshold [{scale:g} N/bit]"),
+        od.Parameter("pause_threshold_default", od.UNSIGNED16,
+                     round(cfg.pause_threshold_default_n / scale),
+                     f"pause threshold until the PC writes one [{scale:g} N/bit]"),
+    ), heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000)
+
+
 def _w16(v: int) -> int:
     return v & 0xFFFF
 
@@ -122,7 +136,8 @@ class SafetyFirmware:
     def __init__(self, cfg: SafetyConfig, hal) -> None:  # hal: firmware.hal.SafetyHal
         self.cfg = cfg
         self.hal = hal
-        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
+        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset,
+                            sp_dictionary(cfg))
         lsb = cfg.ad_range_v / (1 << (cfg.ad_bits - 1))
         self._lsb_v = lsb
         self._gain = cfg.force_gain
@@ -286,6 +301,7 @@ class SafetyFirmware:
             self._on_sync()
         elif can_id in self._pos_codecs:
             if self.nmt.operational:
+                self.nmt.sdo.pdo_image(can_id, data)
                 self._cross_check(can_id, data)
         else:
             self.nmt.handle_frame(can_id, data)
@@ -353,10 +369,11 @@ class SafetyFirmware:
                                    round(red_pos[2] / sc[2]), round(red_pos[3] / sc[3]),
                                    round(red_pos[4] / sc[4]))
         node = self.cfg.node_id
-        hal.can_send(cm.TPDO_BASE[0] + node, self._enc_a.pack(rp0, rp1))
-        hal.can_send(cm.TPDO_BASE[1] + node, self._enc_b.pack(rp2, rp3))
+        pdo = self.nmt.pdo
+        pdo(cm.TPDO_BASE[0] + node, self._enc_a.pack(rp0, rp1))
+        pdo(cm.TPDO_BASE[1] + node, self._enc_b.pack(rp2, rp3))
         power = hal.power_sensed()
-        hal.can_send(cm.TPDO_BASE[2] + node, self._status_codec.pack(
+        pdo(cm.TPDO_BASE[2] + node, self._status_codec.pack(
             rp4, self.pause, self.stop, self.permit, power, self.mismatch, self.pause_check,
             min(_FORCE_MAG_MAX, round(self.force_mag_n / _FORCE_MAG_SCALE)), self.seq & 0xFF))
 
