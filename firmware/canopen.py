@@ -273,12 +273,14 @@ class NmtMaster:
         self.lost: set[int] = set()
         self.node_state: dict[int, int] = {}
         self.unexpected: dict[int, int] = {}
+        self._operational: set[int] = set()  # seen operational since the start
         self._last_seen_ns: dict[int, int] = {}
         self._reset_ns = 0
 
     def reset(self) -> None:
         self.started = False
         self.unexpected.clear()
+        self._operational.clear()
         self.booted.clear()
         self.lost.clear()
         self.node_state.clear()
@@ -309,16 +311,21 @@ class NmtMaster:
                 self.hal.can_send(cm.NMT_ID, nmt_frame(cm.NMT_START, node))
             elif self.unexpected.get(node) != state:
                 self.unexpected[node] = state
+                self._operational.discard(node)
                 self.hal.report("node_reboot", node=node, name=cm.NODE_NAMES.get(node))
-        elif state != cm.STATE_OPERATIONAL and self.unexpected.get(node) not in (
+        elif state == cm.STATE_OPERATIONAL:
+            self._operational.add(node)
+            if node in self.unexpected:
+                del self.unexpected[node]  # someone (another master) started it again
+                self.hal.report("node_state", node=node, name=cm.NODE_NAMES.get(node),
+                                state="Operational")
+        elif node in self._operational and self.unexpected.get(node) not in (
                 state, cm.STATE_BOOTUP):
+            # Left operational after having been there (a heartbeat queued before the Start
+            # arrived may still say pre-operational: that is no transition).
             self.unexpected[node] = state
             self.hal.report("node_state", node=node, name=cm.NODE_NAMES.get(node),
                             state=cm.HEARTBEAT_STATES.get(state, hex(state)))
-        elif state == cm.STATE_OPERATIONAL and node in self.unexpected:
-            del self.unexpected[node]  # someone (another master) started it again
-            self.hal.report("node_state", node=node, name=cm.NODE_NAMES.get(node),
-                            state="Operational")
         return True
 
     def restart(self, node: int, reason: str) -> None:

@@ -16,6 +16,7 @@ COMMANDS: dict[str, str] = {
     "scenarios": "harness.commands.scenarios",
     "trace": "harness.commands.trace",
     "dbc": "harness.commands.dbc",
+    "eds": "harness.commands.eds",
     "bench": "harness.commands.bench",
 }
 

@@ -90,8 +90,10 @@ def test_ack_error_alone_on_bus() -> None:
     assert [rel(m) for m in acks] == expect_err
     assert [m.data[6] for m in acks] == expect_tec
     for m in acks:
-        assert m.arbitration_id == CAN_ERR_ACK | CAN_ERR_BUSERROR | CAN_ERR_CNT
-        assert m.dlc == 8 and m.data[3] == CAN_ERR_PROT_LOC["ACK"]
+        # error.h: data[2..3] are valid with the PROT class bit; the transmitter saw it.
+        assert m.arbitration_id == CAN_ERR_ACK | CAN_ERR_PROT | CAN_ERR_BUSERROR | CAN_ERR_CNT
+        assert m.dlc == 8 and m.data[2] == CAN_ERR_PROT_TX
+        assert m.data[3] == CAN_ERR_PROT_LOC["ACK"]
     assert a.tec == 128 and a.state == ERROR_PASSIVE
     assert states == [("A", ERROR_ACTIVE, ERROR_PASSIVE, expect_err[15])]
     crtl = errors(msgs, CAN_ERR_CRTL)

@@ -27,8 +27,19 @@ def test_slave_bootup_states_and_heartbeat_period() -> None:
     assert s.operational
     s.handle_frame(0, nmt_frame(cm.NMT_STOP, 2))
     assert s.state == cm.STATE_STOPPED and not s.emcy_allowed
+    n_sent = len(hal.sent)
+    t_reset = hal.t
     s.handle_frame(0, nmt_frame(cm.NMT_RESET_COMM, 2))
-    assert hal.sent[-1] == (0x702, b"\x00") and s.state == cm.STATE_PREOPERATIONAL
+    # Initialising for the boot time: silent and deaf, then the boot-up.
+    assert s.state == cm.STATE_BOOTUP and len(hal.sent) == n_sent
+    s.handle_frame(0, nmt_frame(cm.NMT_START, 0))
+    assert s.state == cm.STATE_BOOTUP
+    while hal.t < t_reset + s.reset_comm_ns:
+        s.tick()
+        assert len(hal.sent) == n_sent
+        hal.t += 100_000
+    s.tick()
+    assert hal.sent[n_sent:] == [(0x702, b"\x00")] and s.state == cm.STATE_PREOPERATIONAL
     assert not s.handle_frame(0x080, b"\x01")
 
 

@@ -99,6 +99,7 @@ class CanBus:
         self._wire_hooks: list[Callable[..., Any]] = []
         self._rx_hooks: list[Callable[..., Any]] = []
         self._n_live = 0  # controllers not bus-off
+        self._one_shot = False  # some controller is single-shot (arbitration losers drop)
         self._bus_off: list[CanController] = []
         # Bus idle: no frame, error frame or intermission in progress.
         self._idle = True
@@ -122,14 +123,18 @@ class CanBus:
 
     def attach(self, name: str, on_receive: ReceiveCallback | None = None,
                tx_queue_len: int = 32, on_tx_done: ReceiveCallback | None = None,
-               on_state_change: StateCallback | None = None) -> CanController:
+               on_state_change: StateCallback | None = None,
+               one_shot: bool = False) -> CanController:
         """Attach a controller.  ``on_receive(frame, t_ns)`` runs at the end of EOF of every
         frame another node sends; ``on_tx_done(frame, t_ns)`` at the end of EOF of each of its
-        own successful frames; ``on_state_change(old, new, t_ns)`` on ISO state changes."""
+        own successful frames; ``on_state_change(old, new, t_ns)`` on ISO state changes.
+        ``one_shot``: single-shot transmission (SocketCAN's CAN_CTRLMODE_ONE_SHOT): a frame
+        that loses arbitration or fails with an error is dropped, never retransmitted."""
         if any(c.name == name for c in self.controllers):
             raise ValueError(f"a controller named {name!r} is already on bus {self.name}")
         ctrl = CanController(self, name, len(self.controllers), on_receive, tx_queue_len,
-                             on_tx_done, on_state_change)
+                             on_tx_done, on_state_change, one_shot)
+        self._one_shot |= one_shot
         self.controllers.append(ctrl)
         self._n_live += 1
         return ctrl
@@ -221,8 +226,18 @@ class CanBus:
             if wait >= 0:
                 self._arbitrate_after(wait - now)
             return
+        if self._one_shot:
+            self._drop_arbitration_losers(best, now)
         self._idle = False
         self._start(best, now)
+
+    def _drop_arbitration_losers(self, best: CanController, now: int) -> None:
+        """Single-shot controllers that took part in this arbitration and lost drop the frame."""
+        for c in self.controllers:
+            if (c.one_shot and c is not best and c._q and c.state is not BUS_OFF
+                    and c._suspend_until <= now):
+                heappop(c._q)
+                c.arb_lost += 1
 
     def _start(self, tx: CanController, t0: int) -> None:
         # Take the frame out of the queue while it is on the wire: a higher-priority frame
@@ -339,9 +354,11 @@ class CanBus:
         else:
             others_active = any(c.state is ERROR_ACTIVE for c in live if c is not first)
             dominant = first.state is ERROR_ACTIVE or others_active
-            # Alone, or everyone passive: one flag.  Otherwise the others see the primary
-            # flag (stuff/form error) and answer with their own: up to 12 dominant bits.
-            flag = ECHO_FLAG_BITS if (len(live) > 1 and dominant) else ERROR_FLAG_BITS
+            # The others see the primary flag (stuff/form error) and answer with their own:
+            # only an error-active one answers dominant, so the echo (up to 12 dominant bits,
+            # and the detector's +8) needs another error-active node.  Alone, or the others
+            # all passive: one 6-bit flag.
+            flag = ECHO_FLAG_BITS if others_active else ERROR_FLAG_BITS
         # Counter deltas (ISO 11898-1 fault confinement), applied at the end of the delimiter.
         deltas: list[tuple[CanController, int, int]] = []
         if ack_error and tx.state is ERROR_PASSIVE:
@@ -372,7 +389,10 @@ class CanBus:
         err, ack_error, dominant, first, deltas, k = self._err
         self._err = None
         if tx._inflight is not None:
-            heappush(tx._q, tx._inflight)  # automatic retransmission, same place in the queue
+            if tx.one_shot:
+                tx.tx_aborted += 1  # single shot: no retransmission
+            else:
+                heappush(tx._q, tx._inflight)  # automatic retransmission, same place in queue
             tx._inflight = None
         for c, dtec, drec in deltas:
             c.tec += dtec
@@ -394,7 +414,10 @@ class CanBus:
                              ack_error: bool, dominant: bool, k: int, t: int) -> SimMessage:
         data = bytearray(8)
         if ack_error or err.kind == "ack":
-            cls = CAN_ERR_ACK | CAN_ERR_BUSERROR | CAN_ERR_CNT
+            # data[2..3] are only valid with the PROT class bit (error.h), so it goes with
+            # the ACK location; the transmitter is the one that misses the ACK.
+            cls = CAN_ERR_ACK | CAN_ERR_PROT | CAN_ERR_BUSERROR | CAN_ERR_CNT
+            data[2] = CAN_ERR_PROT_TX
             data[3] = CAN_ERR_PROT_LOC["ACK"]
         else:
             cls = CAN_ERR_PROT | CAN_ERR_BUSERROR | CAN_ERR_CNT

@@ -39,8 +39,8 @@ class CanController:
 
     __slots__ = (
         "bus", "name", "index", "on_receive", "on_tx_done", "on_state_change",
-        "tx_queue_len", "tec", "rec", "state",
-        "tx_ok", "rx_ok", "tx_errors", "rx_errors",
+        "tx_queue_len", "tec", "rec", "state", "one_shot",
+        "tx_ok", "rx_ok", "tx_errors", "rx_errors", "arb_lost", "tx_aborted",
         "_q", "_inflight", "_seq", "_delayed", "_level", "_suspend_until",
         "_boff_from", "_boff_count", "_boff_token",
     )
@@ -48,7 +48,7 @@ class CanController:
     def __init__(self, bus: CanBus, name: str, index: int,
                  on_receive: ReceiveCallback | None, tx_queue_len: int,
                  on_tx_done: ReceiveCallback | None,
-                 on_state_change: StateCallback | None) -> None:
+                 on_state_change: StateCallback | None, one_shot: bool = False) -> None:
         if tx_queue_len < 1:
             raise ValueError("tx_queue_len must be at least 1")
         self.bus = bus
@@ -65,6 +65,9 @@ class CanController:
         self.rx_ok = 0
         self.tx_errors = 0
         self.rx_errors = 0
+        self.one_shot = one_shot
+        self.arb_lost = 0  # single-shot frames dropped after losing arbitration
+        self.tx_aborted = 0  # single-shot frames dropped after an error
         # Heap of (arbitration key, sequence, frame): lowest id first, FIFO among equal ids.
         self._q: list[tuple[int, int, Frame]] = []
         self._inflight: tuple[int, int, Frame] | None = None  # the frame on the wire

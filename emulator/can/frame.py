@@ -257,7 +257,9 @@ def field_layout(frame: Frame) -> list[tuple[str, int]]:
         fields += [("ID28_21", 8), ("ID20_18", 3), ("SRTR", 1), ("IDE", 1), ("ID17_13", 5),
                    ("ID12_05", 8), ("ID04_00", 5), ("RTR", 1), ("RES1", 1), ("RES0", 1)]
     else:
-        fields += [("ID28_21", 8), ("ID20_18", 3), ("RTR", 1), ("IDE", 1), ("RES0", 1)]
+        # error.h names a base frame's RTR bit SRTR ("substitute RTR (SFF: RTR)"); RTR (0x0C)
+        # is the extended frame's.
+        fields += [("ID28_21", 8), ("ID20_18", 3), ("SRTR", 1), ("IDE", 1), ("RES0", 1)]
     fields.append(("DLC", 4))
     if not frame.rtr and frame.dlc:
         fields.append(("DATA", 8 * frame.dlc))
