@@ -17,6 +17,7 @@ from emulator.boards.acc import AccBoardConfig
 from emulator.boards.base import ClockConfig
 from emulator.boards.pc import RtTimerConfig
 from emulator.boards.safety import AdcConfig
+from emulator.can.bitrate import bit_time_ns
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
@@ -119,11 +120,10 @@ class SystemConfig:
 
     def validate(self) -> None:
         """Cross-field checks; ValueError naming the key."""
-        if self.bus.bitrate <= 0 or 1_000_000_000 % self.bus.bitrate:
-            raise ValueError(f"bus.bitrate: {self.bus.bitrate} does not give a whole number "
-                             "of nanoseconds per bit (125000..1000000 do)")
-        if not 10_000 <= self.bus.bitrate <= 1_000_000:
-            raise ValueError("bus.bitrate: must be 10 kbit/s .. 1 Mbit/s (classic CAN)")
+        try:
+            bit_time_ns(self.bus.bitrate)
+        except ValueError as exc:
+            raise ValueError(f"bus.{exc}") from None
         for name, clk in [("pc.clock", self.pc.clock), ("sp.clock", self.sp.clock)] + [
                 (f"acc.{i}.clock", a.clock) for i, a in enumerate(self.acc)]:
             if clk.period_ns <= 0:

@@ -25,6 +25,7 @@ from simpy.events import Event
 
 from emulator.sched import call_later
 
+from .bitrate import NS_PER_S, bit_time_ns
 from .controller import (
     BUS_OFF,
     ERROR_ACTIVE,
@@ -36,7 +37,6 @@ from .controller import (
     StateCallback,
 )
 from .frame import Frame, eof_bits, field_at, stuffed_len
-from .hooks import BitError
 from .message import SimMessage, error_message, frame_message
 from .socketcan import (
     CAN_ERR_ACK,
@@ -56,8 +56,8 @@ from .socketcan import (
     CAN_ERR_RESTARTED,
     PROT_TYPE_OF_KIND,
 )
+from .verdicts import BitError
 
-NS_PER_S = 1_000_000_000
 DEFAULT_EPOCH_NS = 1_767_225_600 * NS_PER_S  # 2026-01-01T00:00:00Z
 
 
@@ -78,19 +78,17 @@ Listener = Callable[[SimMessage], Any]
 class CanBus:
     """A classic CAN bus shared by the controllers attached to it.
 
-    ``bitrate`` must divide 1e9 exactly so a bit is an integer number of nanoseconds
-    (125 k, 250 k, 500 k, 800 k, 1 M ... are fine).  ``epoch_ns`` is added to simulated time in
+    ``bitrate`` is classic CAN (10 k..1 M bit/s) and divides 1e9 exactly so a bit is an
+    integer number of nanoseconds (125 k, 250 k, 500 k, 800 k, 1 M ... are fine;
+    `emulator.can.bitrate` is the one rule).  ``epoch_ns`` is added to simulated time in
     listener timestamps.
     """
 
     def __init__(self, env: simpy.Environment, bitrate: int = 1_000_000,
                  epoch_ns: int = DEFAULT_EPOCH_NS, name: str = "can0") -> None:
-        if not isinstance(bitrate, int) or bitrate <= 0 or NS_PER_S % bitrate:
-            raise ValueError(f"bitrate {bitrate!r}: the bit time 1e9/bitrate ns must be an "
-                             "exact integer (e.g. 125000, 250000, 500000, 800000, 1000000)")
+        self.bit_ns = bit_time_ns(bitrate)  # ValueError naming a bad rate
         self.env = env
         self.bitrate = bitrate
-        self.bit_ns = NS_PER_S // bitrate
         self.epoch_ns = int(epoch_ns)
         self.name = name
         self.controllers: list[CanController] = []

@@ -11,7 +11,7 @@ from heapq import heappush
 from typing import TYPE_CHECKING
 
 from .frame import Frame, arbitration_key
-from .hooks import DROP, Delay
+from .verdicts import DROP, Delay
 
 if TYPE_CHECKING:
     from .bus import CanBus
