@@ -83,9 +83,11 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
 
 
 def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str, ...] = (),
-            plot: bool = False) -> RunResult:
+            plot: bool = False, live: Any = None) -> RunResult:
     """Run `spec`; with `out_dir`, write the run's files there: always `trace.log`
-    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap")."""
+    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap").  ``live``
+    (`harness.live.LiveOptions`) paces the run, bridges it and streams candump lines; its
+    figures go to summary.json as ``live``."""
     scenario, cfg = configure(spec)
     files: dict[str, str] = {}
     writers = []
@@ -103,15 +105,26 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     tap = OracleTap()
     finished = True
     stalled: str | None = None
+    session = None
     try:
         system = build_system(cfg, spec.seed)
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
+        if live is not None:
+            import sys
+
+            from harness.live import LiveSession
+
+            session = LiveSession(system, live, sys.stdout)
         op = Operator(system)
         proc = system.env.process(scenario.script(op))
         try:
-            system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
+            until = proc | system.env.timeout(ns(spec.max_sim_s))
+            if session is not None:
+                session.run(until)
+            else:
+                system.env.run(until=until)
         except ScenarioTimeout as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
@@ -128,6 +141,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     else:
         error_tb = None
     finally:
+        if session is not None:
+            session.close()
         for writer in writers:
             writer.close()
     wall = time.perf_counter() - wall0
@@ -159,6 +174,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         summary = result.summary()
         if error_tb:
             summary["traceback"] = error_tb
+        if session is not None:
+            summary["live"] = session.summary()
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
     return result
 

@@ -17,12 +17,14 @@ or an emulator failure (harness_error), 2 for bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
 from emulator.config import SystemConfig
 from harness.config import apply_overrides, parse_set
 from harness.errors import UsageError
+from harness.live import add_live_arguments, live_options
 from harness.run import RunSpec, execute
 from harness.scenarios import DEFAULT_SCENARIO
 
@@ -47,6 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", action="store_true", help="also write PNG figures")
     p.add_argument("--max-sim-s", type=float, default=None,
                    help="give up after this much simulated time (default 600)")
+    add_live_arguments(p)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -75,7 +78,15 @@ def main(args: argparse.Namespace) -> int:
     spec = RunSpec(name, seed, tuple(overrides), tuple(args.fault), max_sim)
     out = args.out or Path("runs") / f"{name}-{seed}"
     extra = () if args.trace_format == "log" else (args.trace_format,)
-    result = execute(spec, out, trace_formats=extra, plot=args.plot)
+    live = live_options(args)
+    result = execute(spec, out, trace_formats=extra, plot=args.plot, live=live)
+    # With the trace streamed to stdout, the report goes to stderr.
+    streaming = live is not None and live.candump == "-"
+    with contextlib.redirect_stdout(sys.stderr) if streaming else contextlib.nullcontext():
+        return _report(result, name, seed, out)
+
+
+def _report(result, name: str, seed: int, out: Path) -> int:
     rtf = result.sim_time_s / result.wall_time_s if result.wall_time_s else float("nan")
     print(f"{name} seed {seed}: {result.outcome}  sim {result.sim_time_s:.3f} s  "
           f"wall {result.wall_time_s:.2f} s  ({rtf:.1f}x real time)")
