@@ -115,6 +115,11 @@ class Bridge:
         except (can.CanError, ImportError, OSError, ValueError) as exc:
             raise UsageError(f"--bridge {spec!r}: {exc}") from None
         self.endpoint = runner.endpoint(f"bridge:{spec}", self._send)
+        # python-can's udp_multicast hands every sender its own messages back (it cannot
+        # switch that off): those echoes, in the order sent, must not re-enter the bus.
+        self._echoes: deque[tuple[int, bytes]] | None = (
+            deque() if interface == "udp_multicast" else None)
+        self._echo_lock = threading.Lock()
         self._stop = threading.Event()
         self._reader = threading.Thread(target=self._read, name="robodoc-bridge", daemon=True)
         self._reader.start()
@@ -126,13 +131,23 @@ class Bridge:
                 msg = self.bus.recv(timeout=0.05)
             except can.CanError:
                 continue
-            if msg is not None and not msg.is_error_frame:
-                self.endpoint.put(msg)
+            if msg is None or msg.is_error_frame:
+                continue
+            if self._echoes is not None:
+                with self._echo_lock:
+                    if self._echoes and self._echoes[0] == (msg.arbitration_id,
+                                                            bytes(msg.data)):
+                        self._echoes.popleft()
+                        continue
+            self.endpoint.put(msg)
 
     def _send(self, frame: Frame, _t_ns: int) -> None:
         msg = can.Message(arbitration_id=frame.can_id, is_extended_id=frame.extended,
                           is_remote_frame=frame.rtr, dlc=frame.dlc,
                           data=b"" if frame.rtr else frame.data)
+        if self._echoes is not None:
+            with self._echo_lock:
+                self._echoes.append((frame.can_id, bytes(msg.data)))
         try:
             self.bus.send(msg)
         except can.CanError:
@@ -200,7 +215,7 @@ class LiveRunner:
                                              daemon=True)
             self._emitter.start()
         if until is not None:
-            if until.triggered:
+            if until.processed:  # (a Timeout is "triggered" from its creation on)
                 return
             until.callbacks.append(StopSimulation.callback)
         while not self.stopped.is_set():
