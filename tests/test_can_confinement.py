@@ -18,7 +18,7 @@ PROT_TX = 0x80
 
 def _make_passive(c, tec: int = 0, rec: int = 0) -> None:
     c.tec, c.rec = tec, rec
-    c._eval(0)
+    c.evaluate(0)
 
 
 def test_local_error_with_only_passive_others_has_no_echo() -> None:

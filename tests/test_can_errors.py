@@ -228,7 +228,7 @@ def test_passive_receiver_cannot_destroy_frame() -> None:
     b.on_receive = lambda fr, t: rx["B"].append(fr.can_id)
     c.on_receive = lambda fr, t: rx["C"].append(fr.can_id)
     b.rec = 130
-    b._eval(0)
+    b.evaluate(0)
     assert b.state == ERROR_PASSIVE
     bus.add_hook(CorruptFrames(1, bit=30, detector="B"))
     a.send(Frame(0x10, b"\x01\x02\x03\x04"))
@@ -247,7 +247,7 @@ def test_passive_transmitter_suspends() -> None:
     env, bus, msgs, _ = setup("A", "B", "C")
     a, b, _c = bus.controllers
     a.tec = 130
-    a._eval(0)
+    a.evaluate(0)
     fa, fb = Frame(0x100, b"\x01"), Frame(0x200, b"\x02")
     a.on_tx_done = lambda fr, t: a.send(fa) if a.tx_ok < 2 else None
     a.send(fa)
@@ -268,7 +268,7 @@ def test_passive_transmitter_alone_spacing() -> None:
     env, bus, msgs, _ = setup("A", "C")
     a = bus.controllers[0]
     a.tec = 200
-    a._eval(0)
+    a.evaluate(0)
     f = Frame(0x100, b"\x01")
     for _ in range(3):
         a.send(f)
@@ -283,7 +283,7 @@ def test_state_messages_back_to_active() -> None:
     env, bus, msgs, _ = setup("A", "B")
     a = bus.controllers[0]
     a.tec = 96
-    a._eval(0)
+    a.evaluate(0)
     a.send(Frame(0x1, b""))
     env.run()
     crtl = errors(msgs, CAN_ERR_CRTL)

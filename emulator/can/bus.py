@@ -15,7 +15,6 @@ all take part.
 from __future__ import annotations
 
 from collections.abc import Callable
-from heapq import heappop, heappush
 from typing import Any
 
 import can
@@ -93,12 +92,15 @@ class CanBus:
         self.name = name
         self.controllers: list[CanController] = []
         self._listeners: list[Listener] = []
-        self._queue_hooks: list[Callable[..., Any]] = []
+        self.queue_hooks: list[Callable[..., Any]] = []
         self._wire_hooks: list[Callable[..., Any]] = []
         self._rx_hooks: list[Callable[..., Any]] = []
         self._n_live = 0  # controllers not bus-off
         self._one_shot = False  # some controller is single-shot (arbitration losers drop)
-        self._bus_off: list[CanController] = []
+        # Bus-off controllers -> [start of the recessive stretch being counted, 11-bit
+        # sequences banked, token of the planned recovery event].
+        self._bus_off: dict[CanController, list[int]] = {}
+        self._recovery_token = 0
         # Bus idle: no frame, error frame or intermission in progress.
         self._idle = True
         self._arb_token = 0
@@ -146,7 +148,7 @@ class CanBus:
     def add_hook(self, hook: object) -> None:
         """Install a fault-injection hook (see `emulator.can.hooks`)."""
         found = False
-        for attr, hooks in (("on_queue", self._queue_hooks), ("on_wire", self._wire_hooks),
+        for attr, hooks in (("on_queue", self.queue_hooks), ("on_wire", self._wire_hooks),
                             ("on_receive", self._rx_hooks)):
             fn = getattr(hook, attr, None)
             if fn is not None:
@@ -157,7 +159,7 @@ class CanBus:
 
     def remove_hook(self, hook: object) -> None:
         """Uninstall a hook added with `add_hook`."""
-        for attr, hooks in (("on_queue", self._queue_hooks), ("on_wire", self._wire_hooks),
+        for attr, hooks in (("on_queue", self.queue_hooks), ("on_wire", self._wire_hooks),
                             ("on_receive", self._rx_hooks)):
             fn = getattr(hook, attr, None)
             if fn is not None and fn in hooks:
@@ -183,7 +185,7 @@ class CanBus:
               value: Any = None) -> None:
         call_later(self.env, delay, fn, priority, value)
 
-    def _kick(self) -> None:
+    def request_arbitration(self) -> None:
         """A frame was queued: if the bus is idle, arbitrate at this instant."""
         if self._idle:
             now = self.env.now
@@ -209,12 +211,12 @@ class CanBus:
         best_key = 0
         wait = -1
         for c in self.controllers:
-            q = c._q
+            q = c.queue
             if q and c.state is not BUS_OFF:
-                if c._suspend_until > now:
+                if c.suspend_until > now:
                     # Passive node in "suspend transmission": it may only start later.
-                    if wait < 0 or c._suspend_until < wait:
-                        wait = c._suspend_until
+                    if wait < 0 or c.suspend_until < wait:
+                        wait = c.suspend_until
                     continue
                 key = q[0][0]
                 if best is None or key < best_key:  # equal keys: first attached wins
@@ -225,24 +227,17 @@ class CanBus:
                 self._arbitrate_after(wait - now)
             return
         if self._one_shot:
-            self._drop_arbitration_losers(best, now)
+            for c in self.controllers:  # single-shot losers of this arbitration drop
+                if (c.one_shot and c is not best and c.queue and c.state is not BUS_OFF
+                        and c.suspend_until <= now):
+                    c.drop_head()
         self._idle = False
         self._start(best, now)
-
-    def _drop_arbitration_losers(self, best: CanController, now: int) -> None:
-        """Single-shot controllers that took part in this arbitration and lost drop the frame."""
-        for c in self.controllers:
-            if (c.one_shot and c is not best and c._q and c.state is not BUS_OFF
-                    and c._suspend_until <= now):
-                heappop(c._q)
-                c.arb_lost += 1
 
     def _start(self, tx: CanController, t0: int) -> None:
         # Take the frame out of the queue while it is on the wire: a higher-priority frame
         # queued meanwhile must not be mistaken for it.  An error puts it back (retransmission).
-        entry = heappop(tx._q)
-        tx._inflight = entry
-        frame = entry[2]
+        frame = tx.take_head()
         n_eof = eof_bits(frame)
         bit = self.bit_ns
         self._tx = tx
@@ -277,12 +272,7 @@ class CanBus:
         tx = self._tx
         frame = self._frame
         assert tx is not None and frame is not None
-        tx._inflight = None
-        tx.tx_ok += 1
-        if tx.tec:
-            tx.tec -= 1
-            if tx._level:
-                tx._eval(t)
+        tx.tx_succeeded(t)
         fail = self._rx_fail
         rx_hooks = self._rx_hooks
         for r in self.controllers:
@@ -290,15 +280,9 @@ class CanBus:
                 continue
             if r is fail:
                 # Passive receiver that flagged a local error: it never gets this frame.
-                r.rec += 1
-                r.rx_errors += 1
-                r._eval(t)
+                r.rx_missed(t)
                 continue
-            if r.rec:
-                r._rx_success()
-                if r._level:
-                    r._eval(t)
-            r.rx_ok += 1
+            r.rx_succeeded(t)
             cb = r.on_receive
             if cb is not None:
                 if rx_hooks and not all(h(r, frame, t) for h in rx_hooks):
@@ -312,8 +296,7 @@ class CanBus:
                 listener(msg)
         if tx.on_tx_done is not None:
             tx.on_tx_done(frame, t)
-        if tx.state is ERROR_PASSIVE:
-            tx._suspend_until = t + (INTERMISSION_BITS + SUSPEND_BITS) * self.bit_ns
+        tx.suspend_if_passive(t, (INTERMISSION_BITS + SUSPEND_BITS) * self.bit_ns)
         self._arbitrate_after(INTERMISSION_BITS * self.bit_ns)
 
     # --- errors -----------------------------------------------------------------------------
@@ -386,26 +369,16 @@ class CanBus:
         assert tx is not None and frame is not None and self._err is not None
         err, ack_error, dominant, first, deltas, k = self._err
         self._err = None
-        if tx._inflight is not None:
-            if tx.one_shot:
-                tx.tx_aborted += 1  # single shot: no retransmission
-            else:
-                heappush(tx._q, tx._inflight)  # automatic retransmission, same place in queue
-            tx._inflight = None
+        tx.attempt_failed()
         for c, dtec, drec in deltas:
-            c.tec += dtec
-            c.rec += drec
-        tx.tx_errors += 1
+            c.add_errors(dtec, drec)
         self.error_frames += 1
         self.busy_bits += (t - self._t_sof) // self.bit_ns + INTERMISSION_BITS
         if self._listeners:
             self._emit(self._error_frame_message(tx, frame, err, ack_error, dominant, k, t))
-        for c, _dtec, drec in deltas:
-            if drec:
-                c.rx_errors += 1
-            c._eval(t)
-        if tx.state is ERROR_PASSIVE:
-            tx._suspend_until = t + (INTERMISSION_BITS + SUSPEND_BITS) * self.bit_ns
+        for c, _dtec, _drec in deltas:
+            c.evaluate(t)
+        tx.suspend_if_passive(t, (INTERMISSION_BITS + SUSPEND_BITS) * self.bit_ns)
         self._arbitrate_after(INTERMISSION_BITS * self.bit_ns)
 
     def _error_frame_message(self, tx: CanController, frame: Frame, err: BitError,
@@ -434,7 +407,7 @@ class CanBus:
         for listener in self._listeners:
             listener(msg)
 
-    def _report_level(self, c: CanController, level: int, t: int) -> None:
+    def controller_level(self, c: CanController, level: int, t: int) -> None:
         """A controller crossed a SocketCAN level (active/warning/passive)."""
         if not self._listeners:
             return
@@ -454,12 +427,10 @@ class CanBus:
 
     # --- bus-off and recovery ---------------------------------------------------------------
 
-    def _enter_bus_off(self, c: CanController, t: int) -> None:
-        old = c.state
-        c.state = BUS_OFF
-        c._level = 3
+    def controller_bus_off(self, c: CanController, t: int) -> None:
+        old = c.went_bus_off()
         self._n_live -= 1
-        self._bus_off.append(c)
+        self._bus_off[c] = [0, 0, 0]
         if self._listeners:
             data = bytearray(8)
             data[6] = min(c.tec, 255)
@@ -467,45 +438,43 @@ class CanBus:
             self._emit(error_message(CAN_ERR_BUSOFF | CAN_ERR_CNT, data, self.epoch_ns + t,
                                      self.name))
         # Count 11-bit recessive sequences from the start of the stretch now in progress.
-        c._boff_count = 0
         self._plan_recovery(c, self._run_start)
         if c.on_state_change is not None:
             c.on_state_change(old, BUS_OFF, t)
 
     def _plan_recovery(self, c: CanController, stretch_start: int) -> None:
-        c._boff_from = stretch_start
-        c._boff_token += 1
+        watch = self._bus_off[c]
+        watch[0] = stretch_start
+        self._recovery_token += 1  # bus-wide: a stale event never matches a later episode
+        watch[2] = self._recovery_token
         seq = RECOVERY_SEQ_BITS * self.bit_ns
-        due = stretch_start + (RECOVERY_SEQUENCES - c._boff_count) * seq
+        due = stretch_start + (RECOVERY_SEQUENCES - watch[1]) * seq
         # NORMAL priority: a node that recovers at the instant of bus idle joins arbitration.
-        self._call(max(0, due - self.env.now), NORMAL, self._recovery_due, (c, c._boff_token))
+        self._call(max(0, due - self.env.now), NORMAL, self._recovery_due, (c, watch[2]))
 
     def _recessive_break(self, t_sof: int, next_start: int) -> None:
         """SOF at ``t_sof`` ends a recessive stretch: bank whole 11-bit sequences."""
         seq = RECOVERY_SEQ_BITS * self.bit_ns
-        for c in self._bus_off:
-            if t_sof > c._boff_from:
-                c._boff_count += (t_sof - c._boff_from) // seq
+        for c, watch in self._bus_off.items():
+            if t_sof > watch[0]:
+                watch[1] += (t_sof - watch[0]) // seq
             self._plan_recovery(c, next_start)
 
     def _recovery_due(self, ev: Event) -> None:
         c, token = ev._value
-        if token != c._boff_token or c.state is not BUS_OFF:
+        watch = self._bus_off.get(c)
+        if watch is None or token != watch[2]:
             return  # a frame started in between: re-planned
         t = self.env.now
-        self._bus_off.remove(c)
+        del self._bus_off[c]
         self._n_live += 1
-        c.tec = 0
-        c.rec = 0
-        c._level = 0
-        c._suspend_until = -1
-        c.state = ERROR_ACTIVE
+        c.recovered()
         if self._listeners:
             self._emit(error_message(CAN_ERR_RESTARTED, bytes(8), self.epoch_ns + t, self.name))
         if c.on_state_change is not None:
             c.on_state_change(BUS_OFF, ERROR_ACTIVE, t)
-        if c._q:
-            self._kick()
+        if c.queue:
+            self.request_arbitration()
 
 
 def stuffed_frame_ns(bus: CanBus, frame: Frame) -> int:
