@@ -10,6 +10,7 @@ import io
 import threading
 import time
 import uuid
+from pathlib import Path
 
 import can
 import pytest
@@ -25,6 +26,10 @@ FACTOR = 2.0  # faster than the emulator runs here (about 0.7): it is behind all
 
 
 def _outside(interface: str) -> tuple[str, can.BusABC]:
+    if interface == "socketcan":
+        if not Path("/sys/class/net/vcan0").exists():
+            pytest.skip("no vcan0 (sudo ip link add dev vcan0 type vcan; ip link set vcan0 up)")
+        return "socketcan:vcan0", can.Bus(interface="socketcan", channel="vcan0")
     if interface == "virtual":
         channel = f"robodoc-test-{uuid.uuid4().hex[:8]}"
         return f"virtual:{channel}", can.Bus(interface="virtual", channel=channel)
@@ -72,7 +77,7 @@ def _key(m: can.Message) -> tuple[int, bytes]:
     return m.arbitration_id, bytes(m.data)
 
 
-@pytest.mark.parametrize("interface", ["virtual", "udp_multicast"])
+@pytest.mark.parametrize("interface", ["virtual", "udp_multicast", "socketcan"])
 def test_outside_frames_enter_and_every_frame_goes_out_in_order(interface: str) -> None:
     burst = [can.Message(arbitration_id=0x6F0, data=i.to_bytes(2, "little"),
                          is_extended_id=False) for i in range(200)]
