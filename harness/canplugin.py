@@ -103,7 +103,7 @@ class RobodocBus(can.BusABC):
         self._rx.put(can.Message(
             timestamp=(bus.epoch_ns + t_ns) / 1e9, arbitration_id=frame.can_id,
             is_extended_id=frame.extended, is_remote_frame=frame.rtr, dlc=frame.dlc,
-            data=b"" if frame.rtr else frame.data, channel=self.channel_info, is_rx=True))
+            data=b"" if frame.rtr else frame.data, channel=bus.name, is_rx=True))
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self.emulation.error is not None:

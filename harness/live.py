@@ -334,6 +334,7 @@ class LiveSession:
         self._stream = None
         self._writer = None
         self._broken = False
+        self.stopped_by: str | None = None  # why the run ended before its scenario
         if opts.candump:
             try:
                 self._stream = stdout if opts.candump == "-" else open(  # noqa: SIM115
@@ -359,6 +360,7 @@ class LiveSession:
         except BrokenPipeError:
             # The reader left (`... | head`): that ends the run, as it ends the command.
             self._broken = True
+            self.stopped_by = f"the --candump {self.opts.candump} reader left (broken pipe)"
             if self.opts.candump == "-":  # the CLI's broken-pipe policy: quiet from here on
                 os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
             if self.runner is not None:

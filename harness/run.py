@@ -129,7 +129,9 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
         else:
-            if not proc.triggered:
+            if session is not None and session.stopped_by:
+                error = f"run stopped early: {session.stopped_by}"
+            elif not proc.triggered:
                 # A time budget ran out: that says nothing about safety, so no oracle verdict.
                 error = (f"scenario did not finish within max_sim_s = {spec.max_sim_s} s of "
                          "simulated time")

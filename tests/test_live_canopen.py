@@ -76,7 +76,12 @@ def test_canopen_master_sdo_nmt_pdo(tmp_path) -> None:
 
         # a PDO decoded through the EDS mapping, checked by cantools and the initial pose
         acc1 = nodes[1]
-        acc1.tpdo.read(from_od=True)
+        acc1.tpdo.read()  # communication and mapping parameters by SDO from the node ...
+        by_sdo = {n: (m.cob_id, [(v.index, v.subindex, v.length) for v in m.map])
+                  for n, m in acc1.tpdo.map.items()}
+        acc1.tpdo.read(from_od=True)  # ... the same as in its EDS
+        assert by_sdo == {n: (m.cob_id, [(v.index, v.subindex, v.length) for v in m.map])
+                          for n, m in acc1.tpdo.map.items()}
         pdo = acc1.tpdo[1]
         assert pdo.cob_id == 0x181
         assert pdo.wait_for_reception(timeout=5.0) is not None
