@@ -26,8 +26,8 @@ import math
 from dataclasses import dataclass, field
 
 from firmware import canmatrix as cm
-from firmware import objdict as od
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
+from firmware.objdict import acc_dictionary
 from firmware.registers import wrap_delta32
 
 _OPERATIONAL = cm.STATE_OPERATIONAL
@@ -135,19 +135,6 @@ class AccConfig:
         kinds = tuple(k for _, k in cm.ACC_CHANNELS[self.node_id])
         if tuple(c.kind for c in self.channels) != kinds:
             raise ValueError(f"ACC{self.node_id} channel kinds must be {kinds}")
-
-
-def acc_dictionary(cfg: AccConfig) -> od.NodeDictionary:
-    """The card's object dictionary: the standard objects, its PDOs and, in record 0x2200, each
-    position channel's following-error limit in the bus units of ACCn_STATUS.ferr."""
-    params = tuple(
-        od.Parameter(f"{c.name}_ferr_limit", od.UNSIGNED32,
-                     round(c.ferr_limit / _FERR_SCALE[c.kind]),
-                     f"following-error limit [{_FERR_SCALE[c.kind]:g} "
-                     f"{cm.KIND_UNIT[c.kind]}/bit]")
-        for c in cfg.channels if c.kind != "rpm")
-    return od.node_dictionary(cfg.node_id, params,
-                              heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000)
 
 
 class _Channel:

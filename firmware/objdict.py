@@ -8,14 +8,23 @@ sends is a TPDO (0x1800+k communication, 0x1A00+k mapping), every PDO it consume
 sub-indices of one record in the manufacturer area (TPDO k: 0x2000+k, RPDO k: 0x2100+k), which
 holds the values of the last such PDO sent or received (0 before the first); the mapping
 entries point there, with dummy entries (CiA 301 0x0001..0x0007) for the unused bits.
-Record 0x2200 holds a node's read-only parameters (thresholds), given by its firmware.
+Record 0x2200 holds a node's read-only parameters (thresholds) from its firmware's
+configuration: `acc_dictionary`, `sp_dictionary`, `pc_dictionary` build each node's
+dictionary the one way the firmware and the EDS export both use.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from firmware import canmatrix as cm
+from firmware import dpm_map as dm
+
+if TYPE_CHECKING:  # configuration types only: the firmware modules import this one
+    from firmware.acc import AccConfig
+    from firmware.pc import PcConfig
+    from firmware.safety import SafetyConfig
 
 # CiA 301 data types (object dictionary indices 0x0001..0x0009).
 BOOLEAN = 0x0001
@@ -276,3 +285,48 @@ def node_dictionary(node_id: int, parameters: tuple[Parameter, ...] = (),
               for i, p in enumerate(parameters, start=1)))))
     objs.sort(key=lambda o: o.index)
     return NodeDictionary(node_id, cm.NODE_NAMES[node_id], tuple(objs), pdos)
+
+
+# -- the nodes' dictionaries from their firmware configuration ------------------------------
+def acc_dictionary(cfg: AccConfig) -> NodeDictionary:
+    """An ACC's dictionary; 0x2200 holds each position channel's following-error limit in the
+    bus units of its ACCn_STATUS ferr signal."""
+    name = cm.NODE_NAMES[cfg.node_id]
+    ferr = {s.name: s for s in cm.message(f"{name}_STATUS").signals}
+    params = []
+    for c in cfg.channels:
+        if c.kind == "rpm":
+            continue
+        sig = ferr[f"{c.name}_ferr"]
+        params.append(Parameter(f"{c.name}_ferr_limit", UNSIGNED32,
+                                round(c.ferr_limit / sig.scale),
+                                f"following-error limit [{sig.scale:g} {sig.unit}/bit]"))
+    return node_dictionary(cfg.node_id, tuple(params),
+                           heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000)
+
+
+def sp_dictionary(cfg: SafetyConfig) -> NodeDictionary:
+    """The SP's dictionary; 0x2200 holds its force thresholds, read-only: the stop threshold
+    is the SP's own configuration and no tool may write it."""
+    scale = dm.FORCE_SCALE_N
+    return node_dictionary(cfg.node_id, (
+        Parameter("stop_threshold", UNSIGNED16, round(cfg.stop_threshold_n / scale),
+                  f"force stop threshold [{scale:g} N/bit]"),
+        Parameter("pause_threshold_default", UNSIGNED16,
+                  round(cfg.pause_threshold_default_n / scale),
+                  f"pause threshold until the PC writes one [{scale:g} N/bit]"),
+    ), heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000)
+
+
+def pc_dictionary(cfg: PcConfig) -> NodeDictionary:
+    """The PC's dictionary: SYNC producer (0x1005/0x1006), heartbeat consumer (0x1016), the
+    default pause threshold (0x2200)."""
+    hb_ms = cfg.consumer_timeout_ns // 1_000_000
+    return node_dictionary(
+        cfg.node_id,
+        (Parameter("pause_threshold_default", UNSIGNED16,
+                   round(cfg.pause_threshold_n / dm.FORCE_SCALE_N),
+                   f"force pause threshold [{dm.FORCE_SCALE_N:g} N/bit]"),),
+        heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000,
+        consumer_heartbeat=tuple((n, hb_ms) for n in (*cfg.acc_nodes, cfg.sp_node)),
+        sync_period_us=cfg.period_ns // 1000)

@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
-from firmware import objdict as od
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
+from firmware.objdict import pc_dictionary
 from firmware.verbs import VERBS, Verb
 
 STATE_CODES = {"boot": 0, "idle": 1, "servo": 2, "paused": 3, "fault": 4}
@@ -60,20 +60,6 @@ class PcConfig:
     max_commands_per_tick: int = 4
     path_check_points: int = 64
     control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
-
-
-def pc_dictionary(cfg: PcConfig) -> od.NodeDictionary:
-    """The PC's object dictionary: the standard objects, SYNC producer (0x1005/0x1006),
-    heartbeat consumer (0x1016), its PDOs and the default pause threshold (0x2200)."""
-    hb_ms = cfg.consumer_timeout_ns // 1_000_000
-    return od.node_dictionary(
-        cfg.node_id,
-        (od.Parameter("pause_threshold_default", od.UNSIGNED16,
-                      round(cfg.pause_threshold_n / dm.FORCE_SCALE_N),
-                      f"force pause threshold [{dm.FORCE_SCALE_N:g} N/bit]"),),
-        heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000,
-        consumer_heartbeat=tuple((n, hb_ms) for n in (*cfg.acc_nodes, cfg.sp_node)),
-        sync_period_us=cfg.period_ns // 1000)
 
 
 class PcFirmware:

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
-from firmware import objdict as od
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtSlave
 from firmware.dpm_map import (
     CONTROL_CLEAR_PAUSE,
@@ -42,6 +41,7 @@ from firmware.dpm_map import (
     STATUS_POWER,
     STATUS_STOP,
 )
+from firmware.objdict import sp_dictionary
 from firmware.registers import wrap_delta32
 
 LBF_N = 4.4482216152605  # newtons per pound-force
@@ -107,19 +107,6 @@ class SafetyConfig:
             raise ValueError("redundant_counts_per_unit and enc_tolerance need 5 axes")
         if self.stop_threshold_n <= self.pause_threshold_default_n:
             raise ValueError("the stop threshold must be higher than the pause threshold")
-
-
-def sp_dictionary(cfg: SafetyConfig) -> od.NodeDictionary:
-    """The SP's object dictionary; record 0x2200 holds its force thresholds, read-only: the
-    stop threshold is the SP's own configuration and no tool may write it."""
-    scale = dm.FORCE_SCALE_N
-    return od.node_dictionary(cfg.node_id, (
-        od.Parameter("stop_threshold", od.UNSIGNED16, round(cfg.stop_threshold_n / scale),
-                     f"force stop threshold [{scale:g} N/bit]"),
-        od.Parameter("pause_threshold_default", od.UNSIGNED16,
-                     round(cfg.pause_threshold_default_n / scale),
-                     f"pause threshold until the PC writes one [{scale:g} N/bit]"),
-    ), heartbeat_ms=cfg.heartbeat_period_ns // 1_000_000)
 
 
 def _w16(v: int) -> int:

@@ -16,9 +16,7 @@ from emulator.system import (
 )
 from firmware import canmatrix as cm
 from firmware import objdict as od
-from firmware.acc import acc_dictionary
-from firmware.pc import pc_dictionary
-from firmware.safety import sp_dictionary
+from firmware.objdict import acc_dictionary, pc_dictionary, sp_dictionary
 
 _MANDATORY = (0x1000, 0x1001, 0x1018)
 _BAUD_KBIT = (10, 20, 50, 125, 250, 500, 800, 1000)
