@@ -61,8 +61,14 @@ def _run(interface: str, outside_action) -> tuple[list[can.Message], list[can.Me
     t_reader.start()
     timer = threading.Timer(0.2, outside_action, (outside,))
     timer.start()
+    def until_burst_in(env):  # at least SIM_S, then until the burst is in (loaded machines)
+        yield env.timeout(ns(SIM_S))
+        while sum(m.arbitration_id == 0x6F0 for m in trace) < 200 and env.now < ns(20):
+            yield env.timeout(ns(0.05))
+        yield env.timeout(ns(0.2))
+
     try:
-        session.run(system.env.timeout(ns(SIM_S)))
+        session.run(system.env.process(until_burst_in(system.env)))
     finally:
         timer.join()
         session.close()

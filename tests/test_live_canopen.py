@@ -33,6 +33,14 @@ def _wait(cond, timeout_s: float = 20.0) -> bool:
     return False
 
 
+def _sim_wait(bus, dt_ns: int) -> None:
+    """Until ``dt_ns`` more simulated time has been computed and handed out."""
+    env = bus.system.env
+    t = env.now
+    assert _wait(lambda: env.now >= t + dt_ns)
+    time.sleep(0.2 + bus.emulation.runner.slice_ns / FACTOR / 1e9)  # the emitter's lag
+
+
 def _events(bus, kind: str) -> list:
     return [e for e in list(bus.system.events.events) if e.kind == kind]
 
@@ -49,6 +57,10 @@ def test_canopen_master_sdo_nmt_pdo(tmp_path) -> None:
     try:
         bus = network.bus
         nodes = {n: network.add_node(n, str(p)) for n, p in files.items()}
+        for node in nodes.values():
+            # canopen waits 0.3 s of wall time; on a loaded machine the paced emulation can
+            # fall that far behind (it reports lateness, it does not fail)
+            node.sdo.RESPONSE_TIMEOUT = 5.0
         assert _wait(lambda: all(nodes[n].nmt.state == "OPERATIONAL" for n in (1, 2, 3, 4)))
 
         # 0x1018 and 0x1017 from every node, against the EDS the library loaded
@@ -101,16 +113,15 @@ def test_canopen_master_sdo_nmt_pdo(tmp_path) -> None:
         network.subscribe(0x181, lambda _id, _d, ts: seen.append(ts))
         assert _wait(lambda: len(seen) >= 2)
         acc1.nmt.state = "STOPPED"
-        t_stop = time.monotonic()
         assert _wait(lambda: acc1.nmt.state == "STOPPED")
         assert _wait(lambda: any(e.details.get("state") == "Stopped"
                                  for e in _events(bus, "node_state")))
         n_at_stop = len(seen)
-        time.sleep(max(0.0, t_stop + 0.1 / FACTOR - time.monotonic()))  # 100 ms simulated
+        _sim_wait(bus, 100_000_000)
         # at most the frames already on their way when the Stop arrived
         assert len(seen) - n_at_stop <= 1
         n_after = len(seen)
-        time.sleep(0.2 / FACTOR)  # 5 more SYNC periods: nothing
+        _sim_wait(bus, 200_000_000)  # 11 more SYNC periods: nothing
         assert len(seen) == n_after
         assert not _events(bus, "nmt_restart")
         # The PC itself does not fault with the servo off; the SP sees the ACC's positions
