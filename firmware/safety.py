@@ -44,6 +44,7 @@ from firmware.dpm_map import (
     STATUS_POWER,
     STATUS_STOP,
 )
+from firmware.objdict import sp_dictionary
 from firmware.registers import wrap_delta32
 from firmware.sp_monitors import EncoderCheck, TripLatches
 
@@ -136,7 +137,8 @@ class SafetyFirmware:
     def __init__(self, cfg: SafetyConfig, hal) -> None:  # hal: firmware.hal.SafetyHal
         self.cfg = cfg
         self.hal = hal
-        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
+        self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset,
+                            sp_dictionary(cfg))
         lsb = cfg.ad_range_v / (1 << (cfg.ad_bits - 1))
         self._lsb_v = lsb
         self._gain = cfg.force_gain
@@ -304,6 +306,7 @@ class SafetyFirmware:
             self._on_sync()
         elif can_id in self._pos_codecs:
             if self.nmt.operational:
+                self.nmt.sdo.pdo_image(can_id, data)
                 self._cross_check(can_id, data)
         elif can_id - cm.HEARTBEAT_BASE in self._silent:
             node = can_id - cm.HEARTBEAT_BASE
@@ -398,10 +401,11 @@ class SafetyFirmware:
                                    round(red_pos[2] / sc[2]), round(red_pos[3] / sc[3]),
                                    round(red_pos[4] / sc[4]))
         node = self.cfg.node_id
-        hal.can_send(cm.TPDO_BASE[0] + node, self._enc_a.pack(rp0, rp1))
-        hal.can_send(cm.TPDO_BASE[1] + node, self._enc_b.pack(rp2, rp3))
+        pdo = self.nmt.pdo
+        pdo(cm.TPDO_BASE[0] + node, self._enc_a.pack(rp0, rp1))
+        pdo(cm.TPDO_BASE[1] + node, self._enc_b.pack(rp2, rp3))
         power = hal.power_sensed()
-        hal.can_send(cm.TPDO_BASE[2] + node, self._status_codec.pack(
+        pdo(cm.TPDO_BASE[2] + node, self._status_codec.pack(
             rp4, self.pause, self.stop, self.permit, power, self.mismatch, self.pause_check,
             min(_FORCE_MAG_MAX, round(self.force_mag_n / _FORCE_MAG_SCALE)), self.seq & 0xFF))
 
