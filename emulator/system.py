@@ -101,9 +101,13 @@ def safety_firmware_config(cfg: SystemConfig) -> SafetyConfig:
 def pc_firmware_config(cfg: SystemConfig) -> PcConfig:
     p = cfg.plant
     tool = p.tool(p.initial_tool)
+    z = p.joints[2]
     kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
-                          tool_offset_m=tuple(tool.offset_m), elbow=1)
-    return replace(cfg.pc.firmware, period_ns=cfg.pc.clock.period_ns, kin=kin,
+                          tool_offset_m=tuple(tool.offset_m), elbow=1,
+                          z_sag_m=z.gravity_mass_kg * p.gravity_mps2 / z.stiffness)
+    force = replace(cfg.pc.firmware.force, sensor_offset_m=p.geometry.sensor_offset_m,
+                    probe_radius_m=p.tool("ball_probe").radius_m, gravity_mps2=p.gravity_mps2)
+    return replace(cfg.pc.firmware, period_ns=cfg.pc.clock.period_ns, kin=kin, force=force,
                    joint_limits=tuple((j.lower_limit, j.upper_limit) for j in p.joints))
 
 

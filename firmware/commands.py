@@ -103,3 +103,91 @@ class FaultReset(Command):
     """Operator acknowledges a fault: reset latched ACC faults, leave the fault state."""
 
     verb: ClassVar[str] = "fault_reset"
+
+
+# -- force sensing, force control and tactile search (docs/force-control.md) -----------------
+@dataclass(frozen=True)
+class IdentifyTool(Command):
+    """Bias, mass and centre of mass of the tool by least squares: the pitch joint visits
+    each of `pitches_rad` (absolute), the PC averages `samples` force blocks at rest at each,
+    fits, then returns to the starting pose.  Free space required."""
+
+    verb: ClassVar[str] = "identify_tool"
+    pitches_rad: tuple[float, ...] = (-0.6, -0.3, 0.0, 0.3, 0.6)
+    samples: int = 16
+    settle_s: float = 0.4
+
+
+@dataclass(frozen=True)
+class Tare(Command):
+    """Re-estimate the sensor bias at rest in free space (tool model kept)."""
+
+    verb: ClassVar[str] = "tare"
+    samples: int = 16
+
+
+@dataclass(frozen=True)
+class Teach(Command):
+    """The pendant's teach button: record the current tool pose (nominal kinematics of the
+    measured joints) in the PC's list of taught poses."""
+
+    verb: ClassVar[str] = "teach"
+
+
+@dataclass(frozen=True)
+class GuardedMove(Command):
+    """Move the tool point along `direction` (base frame) at `speed_m_s` until the force
+    against the motion reaches `threshold_n` (then hold where the tool is: not an error) or
+    `max_distance_m` has been travelled (reported as no contact)."""
+
+    verb: ClassVar[str] = "guarded_move"
+    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    speed_m_s: float = 0.002
+    threshold_n: float = 3.0
+    max_distance_m: float = 0.01
+
+
+@dataclass(frozen=True)
+class PointOfContact(Command):
+    """Paper 3.1: guarded move, back-off, adaptive steps, regression of force on position;
+    the zero crossing is the point of contact.  `tare` re-zeroes the bias first."""
+
+    verb: ClassVar[str] = "point_of_contact"
+    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    speed_m_s: float = 0.002
+    threshold_n: float = 3.0
+    max_distance_m: float = 0.01
+    readings: int = 5  # the paper's "small number" of readings before contact is lost
+    backoff_m: float = 2e-6  # the first step away (F_1)
+    min_step_m: float = 1.5e-6  # no step finer than the encoders resolve (Z: 0.63 um/count)
+    settle_s: float = 0.3
+    samples: int = 8  # force blocks averaged per reading
+    tare: bool = True
+    retract_m: float = 0.002  # move clear of the surface afterwards
+
+
+@dataclass(frozen=True)
+class FComply(Command):
+    """Damping force control (paper 1.3, Figure 2) for `duration_s`.
+
+    `frame`: "world", "tool", or a 3x3 rotation (rows, base <- constraint) given as 9 numbers
+    row by row.  `force_n`: desired wrench in that frame (Fx Fy Fz Mx My Mz).  `gains`:
+    (m/s)/N for forces and (rad/s)/(N m) for moments, 0 leaves the axis alone.  `deadband`
+    (N, N m) about zero error.  `v_max_m_s` / `w_max_rad_s`: saturation.  `nonlinear`: the
+    guiding gain K * exp(1 - max_force / |F|) of section 4.2.  The verb ends early when
+    `settle_s` > 0 and every controlled error stayed inside `settle_tol` for that long.
+    """
+
+    verb: ClassVar[str] = "fcomply"
+    frame: str | tuple[float, ...] = "world"
+    force_n: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    gains: tuple[float, ...] = (2e-4, 2e-4, 2e-4, 0.0, 0.0, 0.0)
+    deadband: tuple[float, ...] = (0.25, 0.25, 0.25, 0.02, 0.02, 0.02)
+    v_max_m_s: float = 0.02
+    w_max_rad_s: float = 0.2
+    duration_s: float = 5.0
+    nonlinear: bool = False
+    max_force_n: float = 35.6  # 8 lbf
+    min_force_n: float = 0.05
+    settle_s: float = 0.0
+    settle_tol: tuple[float, ...] = (0.5, 0.5, 0.5, 0.05, 0.05, 0.05)

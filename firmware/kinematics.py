@@ -3,10 +3,11 @@
 q = (theta1 [rad], theta2 [rad], z [m], roll [rad], pitch [rad]); pose = (x, y, z, yaw, pitch)
 with (x, y, z) the tool point in the base frame, yaw = theta1 + theta2 + roll.
 
-    W   = (L1 cos t1 + L2 cos(t1+t2), L1 sin t1 + L2 sin(t1+t2), z)    wrist centre
+    W   = (L1 cos t1 + L2 cos(t1+t2), L1 sin t1 + L2 sin(t1+t2), z - s)  wrist centre
     R   = Rz(yaw) @ Ry(pitch) @ Rx(pi)                                  flange rotation
     tip = W + R @ t                                                      t: tool offset from W
 
+(s: the quill's static droop under its weight, `KinematicParams.z_sag_m`.)
 The plant implements the same equations with its true (possibly erroneous) parameters; these
 are the drawing values the firmware believes.
 """
@@ -34,6 +35,10 @@ class KinematicParams:
     l2_m: float = 0.375
     tool_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.25)
     elbow: int = 1  # +1: theta2 > 0, -1: theta2 < 0
+    # Static droop of the quill below the Z motor's position: the weight the Z joint carries
+    # over its compliance (drawing values: gravity load / joint stiffness).  q[2] is what the
+    # primary (motor) encoder says; the wrist is this much lower.
+    z_sag_m: float = 0.0
 
 
 def _u(pitch: float, t: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -57,7 +62,7 @@ def wrist(q: Joints, p: KinematicParams) -> tuple[float, float, float]:
     """Wrist centre W of joint vector q."""
     t1, t2, z = q[0], q[1], q[2]
     return (p.l1_m * math.cos(t1) + p.l2_m * math.cos(t1 + t2),
-            p.l1_m * math.sin(t1) + p.l2_m * math.sin(t1 + t2), z)
+            p.l1_m * math.sin(t1) + p.l2_m * math.sin(t1 + t2), z - p.z_sag_m)
 
 
 def fk(q: Joints, p: KinematicParams) -> Pose:
@@ -96,7 +101,7 @@ def ik(pose: Pose, p: KinematicParams, q_ref: Joints | None = None) -> Joints:
     t1 = math.atan2(wy, wx) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
     if q_ref is not None:
         t1 += 2.0 * math.pi * round((q_ref[0] - t1) / (2.0 * math.pi))
-    return (t1, t2, wz, yaw - t1 - t2, pitch)
+    return (t1, t2, wz + p.z_sag_m, yaw - t1 - t2, pitch)
 
 
 def jacobian(q: Joints, p: KinematicParams) -> np.ndarray:

@@ -23,8 +23,11 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
+from firmware import verbtable  # noqa: F401  (registers every verb module's verbs)
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
+from firmware.forcemodel import ZERO6, ForceConfig, ForceModel, to_base
+from firmware.memory import PcMemory
 from firmware.verbs import VERBS, Verb
 
 STATE_CODES = {"boot": 0, "idle": 1, "servo": 2, "paused": 3, "fault": 4}
@@ -59,6 +62,7 @@ class PcConfig:
     max_commands_per_tick: int = 4
     path_check_points: int = 64
     control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
+    force: ForceConfig = field(default_factory=ForceConfig)
 
 
 class PcFirmware:
@@ -68,6 +72,12 @@ class PcFirmware:
         self.cfg = cfg
         self.hal = hal
         self.dt_s = cfg.period_ns * 1e-9
+        # Run-time configuration that survives a reset (the PC's disk): the kinematics that
+        # calibration corrects, the force model that identification and tare replace, and
+        # what the tactile verbs and the teach button recorded.
+        self.kin: kin.KinematicParams = cfg.kin
+        self.force_model = ForceModel.from_config(cfg.force)
+        self.memory = PcMemory()
         self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
         self.master = NmtMaster(hal, tuple(cfg.acc_nodes) + (cfg.sp_node,),
                                 cfg.boot_timeout_ns, cfg.consumer_timeout_ns)
@@ -111,6 +121,9 @@ class PcFirmware:
         self.force_n: tuple[float, ...] = (0.0,) * 6
         self.force_mag_n = 0.0
         self.force_seq: int | None = None
+        self.force_fresh = False  # a new good block was read this tick
+        self.wrench_n: tuple[float, ...] = ZERO6  # compensated, sensor frame (N, N m)
+        self.force_base_n: tuple[float, ...] = ZERO6  # compensated, base axes (N, N m)
         self.sp_status = 0
         self.stale_ticks = 0
         self.stale_count = 0
@@ -212,6 +225,21 @@ class PcFirmware:
             self._pc_control &= ~dm.CONTROL_PAUSE_CHECK
         self.hal.report("pause_threshold", force_n=force_n, check=check)
 
+    def set_guard_threshold(self, force_n: float) -> None:
+        """Arm (force_n > 0) or disarm (0) the SP's guarded-move flag, SP_STATUS bit 4: the
+        SP sets it while the magnitude of its (uncompensated) force exceeds force_n."""
+        raw = max(0, min(0xFFFF, round(force_n / dm.FORCE_SCALE_N)))
+        self.hal.dpm_write(dm.PC_GUARD_THRESHOLD, [raw])
+        if raw:
+            self._pc_control |= dm.CONTROL_GUARD_ENABLE
+        else:
+            self._pc_control &= ~dm.CONTROL_GUARD_ENABLE
+
+    def set_force_model(self, model: ForceModel) -> None:
+        """Use a new bias / tool model from now on (this tick's wrench recomputed)."""
+        self.force_model = model
+        self._compensate_force()
+
     def clear_pause(self) -> None:
         self._clear_pause_pending = True
         self._pause_reported = False
@@ -237,6 +265,7 @@ class PcFirmware:
 
     def _read_force(self) -> None:
         hal = self.hal
+        self.force_fresh = False
         if self.cfg.use_semaphore:
             for _ in range(self.cfg.sem_retries):
                 if hal.dpm_sem_request(dm.SEM_FORCE):
@@ -269,6 +298,14 @@ class PcFirmware:
                              + [v * dm.TORQUE_SCALE_NM for v in f[3:]])
         fx, fy, fz = self.force_n[:3]
         self.force_mag_n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        self.force_fresh = True
+        self._compensate_force()
+
+    def _compensate_force(self) -> None:
+        """Bias and tool gravity off the raw wrench, at the sensor's nominal rotation."""
+        r = kin.fk_rotation(self.q_meas, self.kin)
+        self.wrench_n = self.force_model.compensate(self.force_n, r)
+        self.force_base_n = to_base(r, self.wrench_n)
 
     def _poll_pendant(self) -> None:
         for _ in range(self.cfg.max_commands_per_tick):
@@ -405,7 +442,7 @@ class PcFirmware:
         if len(seen) < len(self.cfg.acc_nodes):
             return  # no commanded pose to show until every axis has been measured
         try:
-            pose = kin.fk(q, self.cfg.kin)
+            pose = kin.fk(q, self.kin)
         except (ValueError, OverflowError):
             return
         for name, v in zip(("cmd_x", "cmd_y", "cmd_z", "cmd_yaw", "cmd_pitch"), pose,

@@ -31,6 +31,16 @@ class VerbContext(Protocol):
     q_meas: tuple[float, ...]  # positions latched at the last SYNC (ACCn_POSITION)
     servo_on: bool
     spindle_rpm: float
+    kin: Any  # kinematics.KinematicParams the PC uses now (calibration replaces it)
+    # Force from the DPM, read at the start of this tick (firmware.pc._read_force).
+    force_n: tuple[float, ...]  # raw wrench as the SP published it, sensor frame (N, N m)
+    force_seq: int | None  # its block sequence number
+    force_fresh: bool  # a new good block arrived this tick (False: stale, torn or busy)
+    wrench_n: tuple[float, ...]  # bias and tool gravity removed, sensor frame
+    force_base_n: tuple[float, ...]  # the same wrench on the base axes
+    force_model: Any  # forcemodel.ForceModel in use (identify / tare replace it)
+    sp_status: int  # SP_STATUS word (dpm_map.STATUS_*), e.g. the guard bit
+    memory: Any  # memory.PcMemory: taught poses and tactile results
 
     def power_ok(self) -> bool: ...
     def all_enabled(self) -> bool: ...
@@ -39,6 +49,8 @@ class VerbContext(Protocol):
     def set_pause_threshold(self, force_n: float, check: bool) -> None: ...
     def clear_pause(self) -> None: ...
     def fault_reset(self) -> None: ...
+    def set_guard_threshold(self, force_n: float) -> None: ...
+    def set_force_model(self, model: Any) -> None: ...
 
 
 class Verb:
@@ -256,10 +268,10 @@ class MoveLinearVerb(_TrajectoryVerb):
         if not 0.0 < v <= ctx.cfg.lin_v_max_m_s:
             self.reason = f"speed must be in (0, {ctx.cfg.lin_v_max_m_s}] m/s"
             return None
-        start = kin.fk(ctx.q_cmd, ctx.cfg.kin)
+        start = kin.fk(ctx.q_cmd, ctx.kin)
         return plan_line(start, self.command.pose, v, ctx.cfg.lin_a_max_m_s2,
                          ctx.cfg.ang_v_max_rad_s, ctx.cfg.ang_a_max_rad_s2)
 
     def joints_at(self, ctx: VerbContext, t_s: float, q_ref: tuple[float, ...]
                   ) -> tuple[float, ...]:
-        return kin.ik(self.traj.at(t_s), ctx.cfg.kin, q_ref)
+        return kin.ik(self.traj.at(t_s), ctx.kin, q_ref)

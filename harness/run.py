@@ -70,9 +70,16 @@ class RunResult:
 
 def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     """The scenario object and the validated configuration tree of a run."""
-    scenario = get_scenario(spec.scenario)()
+    cls = get_scenario(spec.scenario)
+    mine = {k: v for k, v in spec.overrides if k.startswith("scenario.")}
+    try:
+        params = apply_overrides(cls.Params(), {k[len("scenario."):]: v
+                                                for k, v in mine.items()})
+    except UsageError as exc:
+        raise UsageError(f"scenario.{exc}") from None
+    scenario = cls(params)
     cfg = scenario.configure(SystemConfig())
-    cfg = apply_overrides(cfg, dict(spec.overrides))
+    cfg = apply_overrides(cfg, {k: v for k, v in spec.overrides if k not in mine})
     try:
         cfg.validate()
     except ValueError as exc:

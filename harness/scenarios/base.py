@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Generator
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import simpy
@@ -22,17 +23,17 @@ class Operator:
     def __init__(self, system: Any) -> None:
         self.system = system
         self.env: simpy.Environment = system.env
-        self._waiters: list[tuple[str, str | None, simpy.Event]] = []
+        self._waiters: list[tuple[tuple[str, ...], str | None, simpy.Event]] = []
         system.events.subscribers.append(self._on_event)
 
     def _on_event(self, ev: Event) -> None:
         keep = []
-        for kind, source, sim_ev in self._waiters:
-            if ev.kind == kind and (source is None or ev.source == source):
+        for kinds, source, sim_ev in self._waiters:
+            if ev.kind in kinds and (source is None or ev.source == source):
                 if not sim_ev.triggered:
                     sim_ev.succeed(ev)
             else:
-                keep.append((kind, source, sim_ev))
+                keep.append((kinds, source, sim_ev))
         self._waiters = keep
 
     def wait(self, seconds: float) -> simpy.Event:
@@ -56,11 +57,45 @@ class Operator:
                                {"command": type(cmd).__name__, "args": repr(cmd)})
         self.system.pc.pendant.append(cmd)
 
-    def wait_event(self, kind: str, source: str | None = None,
+    def hand_to(self, point_m: tuple[float, float, float] | None,
+                stiffness_n_per_m: float | None = None) -> None:
+        """The surgeon's hand grabs the tool and pulls its tip towards `point_m` (base frame)
+        as the plant's spring-damper hand model (plant.hand); None lets go."""
+        plant = self.system.plant_clock.sync()
+        if point_m is None:
+            plant.set_hand(False)
+        else:
+            plant.set_hand(True, tuple(point_m), stiffness_n_per_m=stiffness_n_per_m)
+        self.system.events.add(self.env.now, "operator.hand", "hand",
+                               {"target_m": None if point_m is None else list(point_m)})
+
+    def hand_push(self, force_n: tuple[float, float, float]) -> None:
+        """The surgeon's hand pushes the tool with a steady force (base frame, N); zeros let
+        go.  (A hand held still against the tool, as a force rather than a spring.)"""
+        self.system.plant_clock.sync().set_tool_force(tuple(force_n))
+        self.system.events.add(self.env.now, "operator.hand", "push",
+                               {"force_n": list(force_n)})
+
+    def teach(self) -> None:
+        """The pendant's teach button: the PC records the current pose."""
+        from firmware.commands import Teach
+
+        self.command(Teach())
+
+    def do(self, cmd: Any, timeout_s: float = 60.0) -> Generator[simpy.Event, Any, Event]:
+        """Type a command and wait until the PC reports its verb done, failed or rejected;
+        returns that event (kind `verb_done`, `verb_failed` or `command_rejected`)."""
+        self.command(cmd)
+        return (yield from self.wait_event(("verb_done", "verb_failed", "command_rejected"),
+                                           "PC", timeout_s))
+
+    def wait_event(self, kind: str | tuple[str, ...], source: str | None = None,
                    timeout_s: float = 60.0) -> Generator[simpy.Event, Any, Event]:
-        """Wait (inside a script: `ev = yield from op.wait_event(...)`) for a logged event."""
+        """Wait (inside a script: `ev = yield from op.wait_event(...)`) for a logged event
+        of `kind` (or of any of several kinds)."""
         sim_ev = self.env.event()
-        self._waiters.append((kind, source, sim_ev))
+        kinds = (kind,) if isinstance(kind, str) else tuple(kind)
+        self._waiters.append((kinds, source, sim_ev))
         timer = self.env.timeout(ns(timeout_s))
         result = yield sim_ev | timer
         if sim_ev not in result:
@@ -69,11 +104,25 @@ class Operator:
         return result[sim_ev]
 
 
+@dataclass(frozen=True)
+class NoParams:
+    """A scenario without parameters."""
+
+
 class Scenario:
-    """A built-in or plug-in scenario: configuration tweaks, a script, and its metrics."""
+    """A built-in or plug-in scenario: configuration tweaks, a script, and its metrics.
+
+    `Params` is the scenario's own frozen dataclass of parameters (validated in its
+    `__post_init__`); `--set scenario.KEY=VALUE` addresses it and `robodoc-emu scenarios
+    --params NAME` lists it.
+    """
 
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
+    Params: ClassVar[type] = NoParams
+
+    def __init__(self, params: Any = None) -> None:
+        self.params = params if params is not None else self.Params()
 
     def configure(self, cfg: Any) -> Any:
         """Scenario defaults applied before the user's overrides (tool, environment ...)."""
