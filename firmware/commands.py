@@ -191,3 +191,36 @@ class FComply(Command):
     min_force_n: float = 0.05
     settle_s: float = 0.0
     settle_tol: tuple[float, ...] = (0.5, 0.5, 0.5, 0.05, 0.05, 0.05)
+
+
+@dataclass(frozen=True)
+class CylinderCentre(Command):
+    """Paper 3.2: three points of contact on the top (from above) and three on the edge
+    (horizontally, `depth_m` below the top), plane + circle -> the top centre.
+
+    `centre_m`: approximate ball-centre position touching the top centre (base frame);
+    `radius_m`: approximate cylinder radius; `pose` orientation (yaw, pitch) kept throughout.
+    """
+
+    verb: ClassVar[str] = "cylinder_centre"
+    centre_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    radius_m: float = 0.01
+    yaw_rad: float = 0.0
+    pitch_rad: float = 0.0
+    top_fraction: float = 0.5  # top points at this fraction of the radius from the centre
+    depth_m: float = 0.004
+    clearance_m: float = 0.002
+    hover_m: float = 0.01
+    move_speed_m_s: float = 0.02
+    first_azimuth_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class CalibrateTool(Command):
+    """End-effector calibration (paper 3): fit the tool offset from the last `count` cylinder
+    top centres found at different orientations (pivot model, docs/force-control.md) and use
+    it in the PC's kinematics from now on."""
+
+    verb: ClassVar[str] = "calibrate_tool"
+    count: int = 0  # 0: every centre found so far
+    max_residual_m: float = 2e-4  # refuse a fit worse than this (RMS)

@@ -10,7 +10,8 @@ from harness.errors import UsageError
 from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
-_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.point_of_contact")
+_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.point_of_contact",
+                    "harness.scenarios.cylinder_centre", "harness.scenarios.calibration")
 _loaded = False
 
 
