@@ -164,6 +164,7 @@ class PointOfContact(Command):
     samples: int = 8  # force blocks averaged per reading
     tare: bool = True
     retract_m: float = 0.002  # move clear of the surface afterwards
+    in_contact: bool = False  # already pressed against the surface: no guarded move, no tare
 
 
 @dataclass(frozen=True)
@@ -224,3 +225,45 @@ class CalibrateTool(Command):
     verb: ClassVar[str] = "calibrate_tool"
     count: int = 0  # 0: every centre found so far
     max_residual_m: float = 2e-4  # refuse a fit worse than this (RMS)
+
+
+@dataclass(frozen=True)
+class BallInCone(Command):
+    """Paper 3.3 steps 2 and 3: from the taught approximate centre (`centre_index` into the
+    taught poses) and normal (towards the taught point `top_index` at the end of the pin
+    extender), fcomply with `force_n` into the socket along the normal and zero laterally;
+    then a lateral check (a seat holds against `wiggle_n`, a flat spot slides) and the
+    surgeon's prompt (`confirm_seat` report).  Answer with ConfirmSeat."""
+
+    verb: ClassVar[str] = "ball_in_cone"
+    centre_index: int = -1
+    top_index: int = -2
+    force_n: float = 3.0
+    normal_gain: float = 1e-5  # (m/s)/N along the normal (stiff pin)
+    lateral_gain: float = 1e-5  # the cone turns lateral motion into normal stiffness
+    normal_deadband_n: float = 1.0  # Figure 2's band: lets the Z axis rest (stick-slip)
+    seat_s: float = 3.0  # force control this long, then the ball must be in contact
+    wiggle_n: float = 1.0
+    wiggle_s: float = 0.6
+    suspect_m: float = 2e-4  # lateral give under the wiggle above this: not a seat
+
+
+@dataclass(frozen=True)
+class ConfirmSeat(Command):
+    """The surgeon's answer to the seat prompt: accept -> back away along the normal
+    collecting force and displacement (point of contact, the pin's position); refuse ->
+    retract `retract_m` along the normal and record nothing."""
+
+    verb: ClassVar[str] = "confirm_seat"
+    accept: bool = True
+    retract_m: float = 0.005
+
+
+@dataclass(frozen=True)
+class Register(Command):
+    """CT-to-robot registration from the last len(pins_ct_m) pins found (in order) and the
+    plan's CT coordinates of the same pins; `target_ct_m` for the predicted TRE."""
+
+    verb: ClassVar[str] = "register"
+    pins_ct_m: tuple[tuple[float, float, float], ...] = ()
+    target_ct_m: tuple[float, float, float] = (0.0, 0.0, 0.0)

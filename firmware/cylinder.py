@@ -26,6 +26,7 @@ class ChildRunner:
 
     def __init__(self) -> None:
         self.verb: Verb | None = None
+        self.last: Verb | None = None  # the child that finished last (its results)
         self.error = ""
 
     def begin(self, ctx: VerbContext, c: cmd.Command) -> bool:
@@ -42,6 +43,7 @@ class ChildRunner:
         if not v.step(ctx):
             return False
         self.verb = None
+        self.last = v
         if not v.ok:
             self.error = f"{v.name}: {v.reason}"
             return None

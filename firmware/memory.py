@@ -51,6 +51,8 @@ class PcMemory:
     centres: list[CentreResult] = field(default_factory=list)
     pins: list[PinResult] = field(default_factory=list)
     registration: object | None = None     # registration.Registration of the last fit
+    # ball-in-cone seat awaiting the surgeon's answer: (normal, suspect, lateral force N)
+    pending_seat: tuple | None = None
 
     def clear(self) -> None:
         self.taught.clear()
@@ -58,3 +60,4 @@ class PcMemory:
         self.centres.clear()
         self.pins.clear()
         self.registration = None
+        self.pending_seat = None

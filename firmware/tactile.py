@@ -143,7 +143,9 @@ class PointOfContactVerb(Verb):
                     or c.min_step_m < 0.0):
                 raise ValueError("readings >= 3, samples >= 1, backoff_m > 0, min_step_m >= 0, "
                                  "settle_s >= 0")
-            if c.tare:
+            if c.in_contact:
+                self._dwell()
+            elif c.tare:
                 self.phase, self.part = "tare", Dwell(c.settle_s, 2 * c.samples, tare=True)
             else:
                 self._start_guard(ctx)

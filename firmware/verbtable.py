@@ -1,6 +1,6 @@
 """Every verb module of the PC, imported once so that each registers its verbs in
 `firmware.verbs.VERBS` (a new verb module is one more line here)."""
 
-from firmware import calibration, cylinder, forcecontrol, forceverbs, tactile, verbs
+from firmware import ballincone, calibration, cylinder, forcecontrol, forceverbs, tactile, verbs
 
-MODULES = (verbs, forceverbs, forcecontrol, tactile, cylinder, calibration)
+MODULES = (verbs, forceverbs, forcecontrol, tactile, cylinder, calibration, ballincone)

@@ -157,6 +157,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
             from harness.timeseries import write_timeseries
 
             files["timeseries"] = write_timeseries(system, out_dir)
+            files.update(scenario.write_files(system, out_dir))
             if plot:
                 from harness.plots import plot_run
 

@@ -223,16 +223,30 @@ class ContactSpec:
     newton_tol_m: float = 1.0e-9
 
 
+# Where the femur block stands today: the CT origin (centre of the bone block's top face).
+FEMUR_DEFAULT_POSE = (0.56, 0.0, 0.10, 0.0, 0.0, 0.0)
+
+
 @dataclass(frozen=True)
 class FemurBlockSpec:
-    """Femur phantom fixed to the base: a holder, a bone block and three locator pins."""
+    """Femur phantom fixed to the base: a holder, a bone block and three locator pins.
 
+    `pose` = (x, y, z, rx, ry, rz) (m, rad) places the whole block: p_base = R p_ct + t with
+    R = Rz(rz) Ry(ry) Rx(rx).  The CT frame has its origin at the centre of the bone block's
+    top face, z out of the bone.  The boxes below are given in the base frame *at the default
+    pose* (0.56, 0, 0.10, 0, 0, 0), i.e. CT = box - (0.56, 0, 0.10); another pose moves them
+    rigidly.  Pins: `pins_ct_m` the centre of each head's top face and `pin_axes_ct` its axis
+    (out of the bone, normalised; tilted pins lean), both in the CT frame.
+    """
+
+    pose: tuple[float, float, float, float, float, float] = (0.56, 0.0, 0.10, 0.0, 0.0, 0.0)
     holder_min_m: tuple[float, float, float] = (0.50, -0.08, 0.0)
     holder_max_m: tuple[float, float, float] = (0.62, 0.08, 0.04)
     bone_min_m: tuple[float, float, float] = (0.52, -0.05, 0.04)
     bone_max_m: tuple[float, float, float] = (0.60, 0.05, 0.10)
-    pins_xy_m: tuple[tuple[float, float], ...] = ((0.53, -0.04), (0.59, 0.0), (0.53, 0.04))
-    pin_protrusion_m: float = 0.005    # head top above the bone surface
+    pins_ct_m: tuple[tuple[float, float, float], ...] = (
+        (-0.03, -0.04, 0.005), (0.03, 0.0, 0.005), (-0.03, 0.04, 0.005))
+    pin_axes_ct: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 1.0),) * 3
     pin_length_m: float = 0.020
     pin_radius_m: float = 0.0025
     socket_radius_m: float = 0.00125   # hex socket "about 2.5 mm across"
@@ -243,6 +257,21 @@ class FemurBlockSpec:
     cancellous_hardness: float = 0.25
     cutting_damping_n_s_per_m: float = 6000.0  # F = c * hardness * feed rate (spindle at speed)
     stalled_damping_n_s_per_m: float = 2.0e7   # spindle stopped: the burr barely creeps
+    extender_length_m: float = 0.040           # pin extender: a rod seated in the socket
+    extender_radius_m: float = 0.001
+
+    def __post_init__(self) -> None:
+        if len(self.pose) != 6:
+            raise ValueError("femur.pose: 6 values (x, y, z, rx, ry, rz)")
+        if len(self.pins_ct_m) != len(self.pin_axes_ct) or len(self.pins_ct_m) < 3:
+            raise ValueError("femur.pins_ct_m and femur.pin_axes_ct: one axis per pin, >= 3")
+        for i, a in enumerate(self.pin_axes_ct):
+            n = math.sqrt(sum(v * v for v in a))
+            if len(a) != 3 or n < 1e-9 or a[2] / n < math.cos(math.radians(60.0)):
+                raise ValueError(f"femur.pin_axes_ct[{i}]: a 3-vector within 60 degrees of "
+                                 "the CT z axis")
+        if self.extender_length_m <= 0.0 or self.extender_radius_m <= 0.0:
+            raise ValueError("femur.extender_length_m and extender_radius_m: > 0")
 
 
 @dataclass(frozen=True)

@@ -350,3 +350,11 @@ class Pin(_Axisymmetric):
     def axis_point(self) -> tuple[float, float, float]:
         """Centre of the socket's mouth (on the axis, in the head plane)."""
         return (self.cx, self.cy, self.z0)
+
+    def seat_point(self, ball_radius_m: float) -> tuple[float, float, float]:
+        """Centre of a ball of that radius seated in the socket."""
+        return (self.cx, self.cy, self.z0 + self.seat_height(ball_radius_m))
+
+    def axis(self) -> tuple[float, float, float]:
+        """The pin's axis (out of the bone)."""
+        return (0.0, 0.0, 1.0)

@@ -246,7 +246,7 @@ class Plant:
         if c is None or c[0] != ver:
             rb = self.cfg.tool("ball_probe").radius_m
             sockets = tuple(p.axis_point() for p in self.workspace.pins)
-            seats = tuple((p.cx, p.cy, p.z0 + p.seat_height(rb)) for p in self.workspace.pins)
+            seats = tuple(p.seat_point(rb) for p in self.workspace.pins)
             c = self._pins_cache = (ver, sockets, seats)
         return c[1], c[2]
 

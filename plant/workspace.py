@@ -13,8 +13,9 @@ from __future__ import annotations
 import math
 
 from plant.bone import Bone
-from plant.config import PlantConfig
+from plant.config import FEMUR_DEFAULT_POSE, PlantConfig
 from plant.contact import Box, Cylinder, Material, Pin, Plane, Primitive
+from plant.posed import Posed, apply, axis_rotation, matmul, rotation_zyx
 
 # Margin (m) added around bounding boxes: covers the tool's elastic deflection in one step.
 BBOX_MARGIN_M = 0.005
@@ -146,16 +147,53 @@ def build_default(cfg: PlantConfig) -> Workspace:
                        c.pin_friction, c.damping_s_per_m)
     f = cfg.femur
     ws.add(Plane("table", (0.0, 0.0, cfg.geometry.table_height_m), (0.0, 0.0, 1.0), std))
-    ws.add(Box("holder", f.holder_min_m, f.holder_max_m, std))
-    ws.add(Box("bone_surface", f.bone_min_m, f.bone_max_m, std), probe_only=True)
-    ws.bone = Bone(f)
-    top = f.bone_max_m[2] + f.pin_protrusion_m
-    for i, xy in enumerate(f.pins_xy_m):
-        pin = Pin(f"pin{i + 1}", xy, top, f.pin_radius_m, f.pin_length_m, f.socket_radius_m,
-                  f.socket_half_angle_rad, pin_mat)
+    rot = rotation_zyx(*f.pose[3:6])
+    t = f.pose[0:3]
+    default = tuple(f.pose) == FEMUR_DEFAULT_POSE
+    d = FEMUR_DEFAULT_POSE[0:3]
+
+    def placed(box_lo, box_hi, name: str) -> Primitive:
+        if default:
+            return Box(name, box_lo, box_hi, std)
+        lo = tuple(a - b for a, b in zip(box_lo, d, strict=True))
+        hi = tuple(a - b for a, b in zip(box_hi, d, strict=True))
+        return Posed(Box(name, lo, hi, std), rot, t)
+
+    ws.add(placed(f.holder_min_m, f.holder_max_m, "holder"))
+    if default:
+        ws.add(placed(f.bone_min_m, f.bone_max_m, "bone_surface"), probe_only=True)
+        ws.bone = Bone(f)
+    else:
+        # The voxel bone is built in the default pose only: a moved femur is a rigid block for
+        # every tool (milling it is not modelled), never a bone the cutter passes through.
+        ws.add(placed(f.bone_min_m, f.bone_max_m, "bone_surface"))
+    for i, (c_ct, a_ct) in enumerate(zip(f.pins_ct_m, f.pin_axes_ct, strict=True)):
+        r_pin = matmul(rot, axis_rotation(a_ct))
+        origin = apply(rot, t, c_ct)
+        name = f"pin{i + 1}"
+        if r_pin == ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
+            pin = Pin(name, origin[0:2], origin[2], f.pin_radius_m, f.pin_length_m,
+                      f.socket_radius_m, f.socket_half_angle_rad, pin_mat)
+        else:
+            pin = Posed(Pin(name, (0.0, 0.0), 0.0, f.pin_radius_m, f.pin_length_m,
+                            f.socket_radius_m, f.socket_half_angle_rad, pin_mat), r_pin, origin)
         ws.pins.append(pin)
         ws.add(pin)
     p = cfg.post
     ws.add(Cylinder("post", p.centre_xy_m, cfg.geometry.table_height_m, p.radius_m,
                      p.height_m, Material(2.0e6, 1.0e6, c.friction, c.damping_s_per_m)))
     return ws
+
+
+def pin_extender(cfg: PlantConfig, pin) -> Posed:
+    """The pin extender seated in a pin's socket (paper 3.3, Figure 3a): a steel rod along
+    the pin's axis from the socket mouth to `femur.extender_length_m` out of it."""
+    f = cfg.femur
+    r = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    o = pin.axis_point()
+    if isinstance(pin, Posed):
+        r = pin.r
+    rod = Cylinder(f"extender_{pin.name}", (0.0, 0.0), 0.0, f.extender_radius_m,
+                   f.extender_length_m, Material(2.0e6, 1.0e6, cfg.contact.friction,
+                                                 cfg.contact.damping_s_per_m))
+    return Posed(rod, r, o)

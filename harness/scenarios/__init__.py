@@ -11,7 +11,8 @@ from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
 _BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.point_of_contact",
-                    "harness.scenarios.cylinder_centre", "harness.scenarios.calibration")
+                    "harness.scenarios.cylinder_centre", "harness.scenarios.calibration",
+                    "harness.scenarios.pin_registration")
 _loaded = False
 
 

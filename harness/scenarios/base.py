@@ -76,6 +76,21 @@ class Operator:
         self.system.events.add(self.env.now, "operator.hand", "push",
                                {"force_n": list(force_n)})
 
+    def place_extender(self, pin_index: int) -> None:
+        """Put the pin extender in a pin's socket (a rod along the pin's axis)."""
+        from plant.workspace import pin_extender
+
+        plant = self.system.plant_clock.sync()
+        pin = plant.workspace.pins[pin_index]
+        plant.add_primitive(pin_extender(plant.cfg, pin))
+        self.system.events.add(self.env.now, "operator", "extender", {"pin": pin_index})
+
+    def remove_extender(self, pin_index: int) -> None:
+        plant = self.system.plant_clock.sync()
+        plant.remove_primitive(f"extender_{plant.workspace.pins[pin_index].name}")
+        self.system.events.add(self.env.now, "operator", "extender_removed",
+                               {"pin": pin_index})
+
     def teach(self) -> None:
         """The pendant's teach button: the PC records the current pose."""
         from firmware.commands import Teach
@@ -131,6 +146,10 @@ class Scenario:
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
         """The SimPy process that drives the run; returning ends the run."""
         raise NotImplementedError
+
+    def write_files(self, system: Any, out_dir: Any) -> dict[str, str]:
+        """Extra files of the run (name -> file name in out_dir); none by default."""
+        return {}
 
     def metrics(self, system: Any) -> dict[str, Any]:
         """Scenario metrics from the plant's ground truth and the recorded probes."""

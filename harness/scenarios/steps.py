@@ -13,7 +13,7 @@ from typing import Any
 import simpy
 
 from emulator.probes import Event
-from firmware.commands import MoveJoint, MoveLinear, ServoOff, ServoOn
+from firmware.commands import GuardedMove, MoveJoint, MoveLinear, ServoOff, ServoOn
 from harness.scenarios.base import Operator
 
 HOME_Q = (0.0, math.pi / 2, 0.45, 0.0, 0.0)
@@ -54,7 +54,11 @@ def move_to(op: Operator, pose: tuple[float, ...], speed_m_s: float = 0.05
 
 
 def shut_down(op: Operator) -> Generator[simpy.Event, Any, None]:
-    """Joint move home (if the servo is on), servo off, the operator's stop button."""
+    """Up 3 cm first (a guarded move, so a tool left in a socket or against a surface comes
+    out along the vertical before any joint move), joint move home, servo off, the operator's
+    stop button.  Moves may be refused (servo off after a fault): power down regardless."""
+    op.phase("retreat")
+    yield from op.do(GuardedMove((0.0, 0.0, 1.0), 0.01, 20.0, 0.03), 10.0)
     op.phase("home")
     ev = yield from op.do(MoveJoint(HOME_Q, speed_fraction=0.5), 60.0)
     del ev  # home may be refused (servo off after a fault): power down regardless
