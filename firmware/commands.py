@@ -182,7 +182,7 @@ class FComply(Command):
     verb: ClassVar[str] = "fcomply"
     frame: str | tuple[float, ...] = "world"
     force_n: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    gains: tuple[float, ...] = (2e-4, 2e-4, 2e-4, 0.0, 0.0, 0.0)
+    gains: tuple[float, ...] = (5e-5, 5e-5, 5e-5, 0.0, 0.0, 0.0)
     deadband: tuple[float, ...] = (0.25, 0.25, 0.25, 0.02, 0.02, 0.02)
     v_max_m_s: float = 0.02
     w_max_rad_s: float = 0.2

@@ -44,11 +44,6 @@ def unit(v) -> np.ndarray:
     return a / n
 
 
-def tip_position(ctx: VerbContext) -> np.ndarray:
-    """The tool point of the set-point (nominal kinematics)."""
-    return np.asarray(kin.fk(ctx.q_cmd, ctx.kin)[0:3])
-
-
 def shift(ctx: VerbContext, delta: np.ndarray) -> str | None:
     """Move the set-point's tool point by delta (orientation kept) in one tick."""
     x, y, z, yaw, pitch = kin.fk(ctx.q_cmd, ctx.kin)
@@ -212,8 +207,8 @@ class PointOfContactVerb(Verb):
                 k = (f0 - f1) / (s0 - s1) if abs(s0 - s1) > 1e-8 else 0.0
                 if k <= 0.0:
                     # The step did not show (servo friction held the motors, or noise):
-                    # a larger one.
-                    self.step0 *= 2.0
+                    # drop this reading and keep moving the set-point away.
+                    self.readings.pop(-2)
                     return self._back(ctx, self.step0)
                 self.step_m = max(f1 / (k * c.readings), c.min_step_m)
             if len(self.readings) < 3 * c.readings + 2:
@@ -229,11 +224,10 @@ class PointOfContactVerb(Verb):
         return self._finish(ctx)
 
     def _back(self, ctx: VerbContext, ds: float) -> bool:
-        """Set-point = the measured tool position of the last reading moved ds against d
-        (relative to where the joints are, so no following error is carried over)."""
-        p = self.part.mean_tip_m - self.d * ds
-        _, _, _, yaw, pitch = kin.fk(ctx.q_cmd, ctx.kin)
-        why = step_pose(ctx, (p[0], p[1], p[2], yaw, pitch))
+        """Move the set-point ds against d.  Where friction holds the motors the set-point
+        keeps moving and they follow in small slips; each reading pairs the force with where
+        the joints were measured, so the regression does not depend on how they got there."""
+        why = shift(ctx, -self.d * ds)
         if why is not None:
             return self.fail(why)
         self._dwell()
@@ -245,7 +239,10 @@ class PointOfContactVerb(Verb):
             return self.fail(f"only {len(self.readings)} readings in contact")
         s = np.array([r[0] for r in self.readings])
         f = np.array([r[1] for r in self.readings])
-        s_c, slope, residual = zero_crossing(s, f)
+        try:
+            s_c, slope, residual = zero_crossing(s, f)
+        except ValueError as e:
+            return self.fail(str(e))
         p = self.part.mean_tip_m  # the last reading's position: only its lateral part is used
         centre = p + (s_c - float(np.dot(p, self.d))) * self.d
         point = centre + ctx.cfg.force.probe_radius_m * self.d

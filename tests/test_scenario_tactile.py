@@ -32,3 +32,31 @@ def test_point_of_contact_within_50_um_top_and_side_post_anywhere(seed: int) -> 
     assert all(abs(e) < 0.05 for e in m["contact_errors_mm"]), m["contact_errors_mm"]
     top_k, side_k = m["stiffness_n_per_m"]
     assert top_k >= 3.0 * side_k
+
+
+@pytest.mark.slow
+def test_guiding_nonlinear_gain_light_pull_much_slower_and_no_drift_in_deadband() -> None:
+    """Section 4.2 on the true tip: 1 N >= 10x slower than 30 N; 10 s inside the deadband."""
+    res = execute(RunSpec("guide", 2))
+    m = res.metrics
+    assert res.outcome == "completed" and not m["failures"]
+    assert m["speed_heavy_mm_s"] > 10.0  # a heavy pull really moves the tool
+    assert m["speed_heavy_mm_s"] >= 10.0 * m["speed_light_mm_s"]
+    assert m["deadband_hold_s"] >= 10.0
+    assert m["deadband_drift_mm"] < 0.02  # elastic give only, no creeping
+
+
+@pytest.mark.slow
+def test_calibration_recovers_a_random_tool_offset_error() -> None:
+    """Fitted ball-probe offset within 0.1 mm of offset_m + plant.errors.tool_offset_m."""
+    rng = np.random.default_rng(77)
+    err = rng.uniform(-0.0015, 0.0015, 3)
+    over = (("plant.errors.tool_offset_m", ",".join(str(v) for v in err)),
+            ("scenario.orientations", "0,0,2.2,0.4,-2.2,0.4"))
+    res = execute(RunSpec("calibration", 4, over))
+    m = res.metrics
+    assert res.outcome == "completed" and not m["failures"], m
+    from plant.config import PlantConfig
+
+    truth = np.asarray(PlantConfig().tool("ball_probe").offset_m) + err
+    assert np.linalg.norm(np.asarray(m["tool_offset_m"]) - truth) * 1e3 < 0.1

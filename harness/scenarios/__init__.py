@@ -12,7 +12,7 @@ from harness.scenarios.base import Scenario
 REGISTRY: dict[str, type[Scenario]] = {}
 _BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.point_of_contact",
                     "harness.scenarios.cylinder_centre", "harness.scenarios.calibration",
-                    "harness.scenarios.pin_registration")
+                    "harness.scenarios.pin_registration", "harness.scenarios.guide")
 _loaded = False
 
 
