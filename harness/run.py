@@ -82,6 +82,7 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     cfg = apply_overrides(cfg, {k: v for k, v in spec.overrides if k not in mine})
     try:
         cfg.validate()
+        scenario.check(cfg)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if spec.faults:

@@ -10,9 +10,10 @@ from harness.errors import UsageError
 from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
-_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.point_of_contact",
-                    "harness.scenarios.cylinder_centre", "harness.scenarios.calibration",
-                    "harness.scenarios.pin_registration", "harness.scenarios.guide")
+_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill",
+                    "harness.scenarios.point_of_contact", "harness.scenarios.cylinder_centre",
+                    "harness.scenarios.calibration", "harness.scenarios.pin_registration",
+                    "harness.scenarios.guide")
 _loaded = False
 
 
