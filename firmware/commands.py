@@ -240,11 +240,11 @@ class BallInCone(Command):
     top_index: int = -2
     force_n: float = 3.0
     normal_gain: float = 1e-5  # (m/s)/N along the normal (stiff pin)
-    lateral_gain: float = 1e-5  # the cone turns lateral motion into normal stiffness
+    lateral_gain: float = 4e-4  # sideways the shaft's bending is the soft spring (2e4 N/m)
     normal_deadband_n: float = 1.0  # Figure 2's band: lets the Z axis rest (stick-slip)
     seat_s: float = 3.0  # force control this long, then the ball must be in contact
-    wiggle_n: float = 1.0
-    wiggle_s: float = 0.6
+    wiggle_n: float = 1.5
+    wiggle_s: float = 1.0
     suspect_m: float = 2e-4  # lateral give under the wiggle above this: not a seat
 
 

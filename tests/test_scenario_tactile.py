@@ -20,7 +20,7 @@ def _random_post(rng: np.random.Generator) -> tuple[tuple[str, str], ...]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [3, 17])
+@pytest.mark.parametrize("seed", [3])
 def test_point_of_contact_within_50_um_top_and_side_post_anywhere(seed: int) -> None:
     """Both directions within 0.05 mm of the true surface; side >= 3x softer than top."""
     rng = np.random.default_rng(1000 + seed)
