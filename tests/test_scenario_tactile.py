@@ -60,3 +60,13 @@ def test_calibration_recovers_a_random_tool_offset_error() -> None:
 
     truth = np.asarray(PlantConfig().tool("ball_probe").offset_m) + err
     assert np.linalg.norm(np.asarray(m["tool_offset_m"]) - truth) * 1e3 < 0.1
+
+
+@pytest.mark.slow
+def test_fcomply_against_the_post_is_stable_at_default_gain_and_cycles_past_the_limit() -> None:
+    """Default gain: force spread at the noise level; 6e-3 (m/s)/N, past the discrete-time
+    limit 2 / (T k) with k ~ 2.2e4 N/m: a limit cycle."""
+    quiet = execute(RunSpec("fcomply-contact", 1)).metrics
+    assert abs(quiet["force_mean_n"] - 5.0) < 0.5 and quiet["force_std_n"] < 0.3, quiet
+    loud = execute(RunSpec("fcomply-contact", 1, (("scenario.gain", "6e-3"),))).metrics
+    assert loud["force_std_n"] > 1.0, loud

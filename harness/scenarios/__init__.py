@@ -13,7 +13,7 @@ REGISTRY: dict[str, type[Scenario]] = {}
 _BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill",
                     "harness.scenarios.point_of_contact", "harness.scenarios.cylinder_centre",
                     "harness.scenarios.calibration", "harness.scenarios.pin_registration",
-                    "harness.scenarios.guide")
+                    "harness.scenarios.guide", "harness.scenarios.fcomply_contact")
 _loaded = False
 
 
