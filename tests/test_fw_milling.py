@@ -76,6 +76,7 @@ class Ctx:
 
     def __init__(self, q0) -> None:
         self.cfg = PC_CFG
+        self.kin = PC_CFG.kin  # the PC's run-time kinematics (calibration may replace it)
         self.hal = FakeBoardHal()
         self.dt_s = 0.0182
         self.q_cmd = self.q_next = tuple(q0)

@@ -81,12 +81,17 @@ class PinRegistrationScenario(Scenario):
                "pin errors, FRE, TRE at the cavity, predicted TRE")
     Params = PinParams
 
+    def configure(self, cfg: Any) -> Any:
+        # A plan file is read and validated before the run (a bad file: exit 2, not a crash).
+        self.plan: Plan | None = load(Path(self.params.plan)) if self.params.plan else None
+        return cfg
+
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
         p = self.params
         system = op.system
         cfg = system.cfg
-        self.plan = (load(Path(p.plan)) if p.plan
-                     else make_plan(cfg, system.rngs["scenario"], p.ct_noise_m))
+        if self.plan is None:
+            self.plan = make_plan(cfg, system.rngs["scenario"], p.ct_noise_m)
         plant = system.plant_clock.sync()
         pins = plant.workspace.pins
         rb = cfg.plant.tool("ball_probe").radius_m
