@@ -60,6 +60,7 @@ class BallInConeVerb(Verb):
         self.child = ChildRunner()
         self.phase = "approach"
         self.seat_tip = None
+        self.seat_f: list[float] = []
         self.give = 0.0
         self.wiggles = [(c.wiggle_n, 0.0), (-c.wiggle_n, 0.0), (0.0, c.wiggle_n),
                         (0.0, -c.wiggle_n)]
@@ -78,7 +79,7 @@ class BallInConeVerb(Verb):
         fc = cmd.FComply(frame=tuple(float(v) for v in self.rc.ravel()),
                          force_n=(fx, fy, c.force_n, 0.0, 0.0, 0.0),
                          gains=(c.lateral_gain, c.lateral_gain, c.normal_gain, 0.0, 0.0, 0.0),
-                         deadband=(0.3, 0.3, c.normal_deadband_n, 0.0, 0.0, 0.0),
+                         deadband=(0.1, 0.1, c.normal_deadband_n, 0.0, 0.0, 0.0),
                          v_max_m_s=0.002, duration_s=duration, settle_s=settle,
                          settle_tol=(0.6, 0.6, 1.5 * c.normal_deadband_n, 1.0, 1.0, 1.0))
         if not self.child.begin(ctx, fc):
@@ -103,13 +104,17 @@ class BallInConeVerb(Verb):
         r = self.child.step(ctx)
         if r is None:
             return self.fail(self.child.error)
+        if self.phase == "seat":
+            # contact force along n over the last second (the Z axis may be mid-slip at the end)
+            self.seat_f.append(float(np.dot(ctx.force_base_n[0:3], self.n)))
+            del self.seat_f[:-round(1.0 / ctx.dt_s)]
         if not r:
             return False
         tip = np.asarray(kin.fk(ctx.q_meas, ctx.kin)[0:3])
         if self.phase == "seat":
             # Against the stiff pin the Z axis may hunt (motor friction: stick-slip), so the
             # test is contact at the end, not a settled force; the wiggle judges the seat.
-            if float(np.dot(ctx.force_base_n[0:3], self.n)) < 0.2:
+            if max(self.seat_f) < 0.5:
                 return self.fail("the ball is not in contact after force control")
             self.seat_tip = tip
             self.phase = "wiggle"

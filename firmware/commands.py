@@ -243,9 +243,9 @@ class BallInCone(Command):
     lateral_gain: float = 4e-4  # sideways the shaft's bending is the soft spring (2e4 N/m)
     normal_deadband_n: float = 1.0  # Figure 2's band: lets the Z axis rest (stick-slip)
     seat_s: float = 3.0  # force control this long, then the ball must be in contact
-    wiggle_n: float = 1.5
-    wiggle_s: float = 1.0
-    suspect_m: float = 2e-4  # lateral give under the wiggle above this: not a seat
+    wiggle_n: float = 1.0
+    wiggle_s: float = 1.5
+    suspect_m: float = 3e-4  # lateral give under the wiggle above this: not a seat
 
 
 @dataclass(frozen=True)

@@ -166,9 +166,9 @@ class FComplyVerb(Verb):
         return True
 
     def error(self, ctx: VerbContext) -> np.ndarray:
-        """Desired minus measured wrench, constraint-frame axes.  The measured wrench is what
-        the tool exerts on the world, i.e. minus what the sensor reads of the world on the tool:
-        pushing down (F_d,z < 0 ... ) is asked as the force applied to the surface."""
+        """Desired minus applied wrench, constraint-frame axes.  Both are what the tool exerts
+        on the world (minus the sensed wrench of the world on the tool): pressing down on a
+        surface with 5 N is F_d = (0, 0, -5) in the world frame."""
         w = tip_wrench_base(ctx)
         rt = self.rc.T
         applied = -np.concatenate([rt @ w[0:3], rt @ w[3:6]])
