@@ -132,7 +132,7 @@ class MillVerb(Verb):
         q = ctx.q_cmd
         for pose in self.poses:
             try:
-                q = kin.ik(pose, ctx.cfg.kin, q)
+                q = kin.ik(pose, ctx.kin, q)
             except kin.IkError as e:
                 self.reason = f"unreachable: {e}"
                 return False
@@ -147,7 +147,7 @@ class MillVerb(Verb):
         self.segment = -1
         self.tau_s = 0.0
         self.traj: Trajectory | None = None
-        self.from_pose = kin.fk(ctx.q_cmd, ctx.cfg.kin)
+        self.from_pose = kin.fk(ctx.q_cmd, ctx.kin)
         ctx.hal.report("mill_plan", waypoints=len(self.poses), v_m_s=self.gains.v_m_s,
                        a_m_s2=self.gains.a_m_s2, r_per_n=self.gains.r_per_n,
                        q_n_per_s=self.gains.q_n_per_s, fcv=s.fcv)
@@ -184,11 +184,11 @@ class MillVerb(Verb):
         while self.traj is not None and self.tau_s >= self.traj.duration_s:
             self.tau_s -= self.traj.duration_s
             if not self._next_segment():
-                ctx.q_next = kin.ik(self.traj.goal, ctx.cfg.kin, ctx.q_cmd)
+                ctx.q_next = kin.ik(self.traj.goal, ctx.kin, ctx.q_cmd)
                 ctx.spindle_rpm = 0.0
                 return True
         try:
-            ctx.q_next = kin.ik(self.traj.at(self.tau_s), ctx.cfg.kin, ctx.q_cmd)
+            ctx.q_next = kin.ik(self.traj.at(self.tau_s), ctx.kin, ctx.q_cmd)
         except kin.IkError as e:
             ctx.spindle_rpm = 0.0
             return self.fail(f"unreachable: {e}")

@@ -24,9 +24,11 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
-from firmware import milling  # noqa: F401  (registers the `mill` verb)
+from firmware import verbtable  # noqa: F401  (registers every verb module's verbs)
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
+from firmware.forcemodel import ZERO6, ForceConfig, ForceModel, to_base
+from firmware.memory import PcMemory
 from firmware.objdict import pc_dictionary
 from firmware.recovery import Recovery, RecoveryConfig
 from firmware.verbs import VERBS, Verb
@@ -64,6 +66,7 @@ class PcConfig:
     path_check_points: int = 64
     control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    force: ForceConfig = field(default_factory=ForceConfig)
 
 
 class PcFirmware:
@@ -73,6 +76,12 @@ class PcFirmware:
         self.cfg = cfg
         self.hal = hal
         self.dt_s = cfg.period_ns * 1e-9
+        # Run-time configuration that survives a reset (the PC's disk): the kinematics that
+        # calibration corrects, the force model that identification and tare replace, and
+        # what the tactile verbs and the teach button recorded.
+        self.kin: kin.KinematicParams = cfg.kin
+        self.force_model = ForceModel.from_config(cfg.force)
+        self.memory = PcMemory()
         self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset,
                             pc_dictionary(cfg))
         self.master = NmtMaster(hal, tuple(cfg.acc_nodes) + (cfg.sp_node,),
@@ -117,6 +126,9 @@ class PcFirmware:
         self.force_n: tuple[float, ...] = (0.0,) * 6
         self.force_mag_n = 0.0
         self.force_seq: int | None = None
+        self.force_fresh = False  # a new good block was read this tick
+        self.wrench_n: tuple[float, ...] = ZERO6  # compensated, sensor frame (N, N m)
+        self.force_base_n: tuple[float, ...] = ZERO6  # compensated, base axes (N, N m)
         self.sp_status = 0
         self.stale_ticks = 0
         self.stale_count = 0
@@ -229,6 +241,21 @@ class PcFirmware:
             self._pc_control &= ~dm.CONTROL_PAUSE_CHECK
         self.hal.report("pause_threshold", force_n=force_n, check=check)
 
+    def set_guard_threshold(self, force_n: float) -> None:
+        """Arm (force_n > 0) or disarm (0) the SP's guarded-move flag, SP_STATUS bit 4: the
+        SP sets it while the magnitude of its (uncompensated) force exceeds force_n."""
+        raw = max(0, min(0xFFFF, round(force_n / dm.FORCE_SCALE_N)))
+        self.hal.dpm_write(dm.PC_GUARD_THRESHOLD, [raw])
+        if raw:
+            self._pc_control |= dm.CONTROL_GUARD_ENABLE
+        else:
+            self._pc_control &= ~dm.CONTROL_GUARD_ENABLE
+
+    def set_force_model(self, model: ForceModel) -> None:
+        """Use a new bias / tool model from now on (this tick's wrench recomputed)."""
+        self.force_model = model
+        self._compensate_force()
+
     def clear_pause(self, keep_state: bool = False) -> bool:
         """Clear the SP's pause flag; refused (False, `last_refusal`) while the pause check is
         on and the measured force is still above the pause threshold, as the SP would only
@@ -266,6 +293,7 @@ class PcFirmware:
 
     def _read_force(self) -> None:
         hal = self.hal
+        self.force_fresh = False
         if self.cfg.use_semaphore:
             for _ in range(self.cfg.sem_retries):
                 if hal.dpm_sem_request(dm.SEM_FORCE):
@@ -298,6 +326,14 @@ class PcFirmware:
                              + [v * dm.TORQUE_SCALE_NM for v in f[3:]])
         fx, fy, fz = self.force_n[:3]
         self.force_mag_n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        self.force_fresh = True
+        self._compensate_force()
+
+    def _compensate_force(self) -> None:
+        """Bias and tool gravity off the raw wrench, at the sensor's nominal rotation."""
+        r = kin.fk_rotation(self.q_meas, self.kin)
+        self.wrench_n = self.force_model.compensate(self.force_n, r)
+        self.force_base_n = to_base(r, self.wrench_n)
 
     def _poll_pendant(self) -> None:
         for _ in range(self.cfg.max_commands_per_tick):
@@ -450,7 +486,7 @@ class PcFirmware:
         if len(seen) < len(self.cfg.acc_nodes):
             return  # no commanded pose to show until every axis has been measured
         try:
-            pose = kin.fk(q, self.cfg.kin)
+            pose = kin.fk(q, self.kin)
         except (ValueError, OverflowError):
             return
         for name, v in zip(("cmd_x", "cmd_y", "cmd_z", "cmd_yaw", "cmd_pitch"), pose,
