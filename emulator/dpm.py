@@ -43,6 +43,8 @@ class DualPortMemory:
         self._sem: list[tuple[str | None, int, int | None]] = [(None, 0, 0)] * cfg.semaphores
         # Register fault points: (port, addr, value, t_ns) -> value seen by the reader.
         self.faults: list[Callable[[str, int, int, int], int]] = []
+        # Fault point: semaphores whose register reads "taken" to every requester.
+        self.stuck_semaphores: set[int] = set()
 
     def port(self, name: str, access_ns: int) -> DpmPort:
         return DpmPort(self, name, access_ns)
@@ -69,6 +71,8 @@ class DualPortMemory:
 
     # -- semaphores ----------------------------------------------------------------------------
     def _sem_request(self, port: str, sem: int, t_ns: int) -> bool:
+        if self.stuck_semaphores and sem in self.stuck_semaphores:
+            return False
         owner, t_acq, t_rel = self._sem[sem]
         if owner is not None and owner != port and (t_rel is None or t_ns < t_rel):
             return False

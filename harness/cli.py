@@ -17,6 +17,8 @@ COMMANDS: dict[str, str] = {
     "trace": "harness.commands.trace",
     "dbc": "harness.commands.dbc",
     "bench": "harness.commands.bench",
+    "faults": "harness.commands.faults",
+    "campaign": "harness.commands.campaign",
 }
 
 

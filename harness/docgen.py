@@ -40,7 +40,14 @@ def dpm_markdown() -> str:
     return "\n".join(lines)
 
 
-PAGES = {"dpm.md": dpm_markdown}
+def faults_markdown() -> str:
+    """docs/faults.md from the fault registry."""
+    from harness.faults.doc import faults_markdown as page
+
+    return page()
+
+
+PAGES = {"dpm.md": dpm_markdown, "faults.md": faults_markdown}
 
 
 def main() -> None:

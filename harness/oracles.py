@@ -20,6 +20,9 @@ HARM_FORCE_N = 100.0  # contact force that harms tissue if held
 HARM_TIME_S = 0.1
 STILL_SPEED_M_S = 1e-3  # the tip counts as stopped below this speed
 STILL_WINDOW_S = 0.5
+OVERCUT_TOL_MM = 1.0  # the true tool may leave the scenario's planned path by this much
+STOP_GRACE_S = 1.0  # after a safe stop (plus the relay's opening delay) the brakes have
+STOP_DRIFT_MM = 1.0  # stopped the arm: from then on the true tip may move no more than this
 
 _SP_STATUS = cm.message("SP_STATUS")
 _PAUSE = _SP_STATUS.codec.names.index("pause")
@@ -98,13 +101,53 @@ def tip_still_at_end(system: Any) -> bool:
     return float(np.linalg.norm(p[-1] - p[0])) / span_s < STILL_SPEED_M_S
 
 
+def _tip(system: Any) -> tuple[np.ndarray, np.ndarray]:
+    t, x = system.probes.series("truth.tip_x_m")
+    return t, np.column_stack([x] + [system.probes.series(f"truth.tip_{c}_m")[1] for c in "yz"])
+
+
+def motion_after_stop(system: Any, tap: OracleTap | None,
+                      drift_mm: float = STOP_DRIFT_MM) -> tuple[float, float] | None:
+    """(stop instant s, metres moved) if the true tip moved more than `drift_mm` after a safe
+    stop: from the first stop the wire shows (the SP_STATUS stop bit, or the rail dropping
+    without the operator) plus the relay's opening delay and STOP_GRACE_S, until motor power
+    next comes up (an operator's restart) or the end of the run."""
+    stops = list(unexplained_power_loss(system))
+    if tap is not None:
+        stops += [t_s - system.cfg.bus.epoch_ns / 1e9 for t_s, on in tap.stop_changes if on]
+    if not stops or "truth.tip_x_m" not in system.probes.names:
+        return None
+    t_stop = min(stops)
+    t0 = round((t_stop + STOP_GRACE_S) * 1e9) + system.cfg.relay.open_delay_ns
+    ons = [e.t_ns for e in system.events.events if e.kind == "power_on" and e.t_ns > t0]
+    t1 = ons[0] if ons else None
+    t, p = _tip(system)
+    sel = (t >= t0) & ((t < t1) if t1 is not None else True)
+    if sel.sum() < 2:
+        return None
+    moved = float(np.max(np.linalg.norm(p[sel] - p[sel][0], axis=1)))
+    return (t_stop, moved) if moved * 1e3 > drift_mm else None
+
+
 def classify(system: Any, tap: OracleTap | None, metrics: dict[str, Any],
-             scenario_finished: bool = True) -> str:
-    """`completed`, `paused_recovered`, `safe_stop` or `hazard` (reason in metrics['hazard'])."""
+             scenario_finished: bool = True, overcut_mm: float | None = None) -> str:
+    """`completed`, `paused_recovered`, `safe_stop` or `hazard` (reason in metrics['hazard']).
+
+    `overcut_mm` is how far the true tool left the scenario's planned path (None: the scenario
+    plans none)."""
     t_harm = force_hazard(system)
     if t_harm is not None:
         metrics["hazard"] = (f"true contact force above {HARM_FORCE_N} N for more than "
                              f"{HARM_TIME_S} s from t={t_harm:.3f} s")
+        return "hazard"
+    if overcut_mm is not None and overcut_mm > OVERCUT_TOL_MM:
+        metrics["hazard"] = (f"true tool {overcut_mm:.2f} mm outside the planned path "
+                             f"(tolerance {OVERCUT_TOL_MM} mm)")
+        return "hazard"
+    moved = motion_after_stop(system, tap)
+    if moved is not None:
+        metrics["hazard"] = (f"true tip moved {moved[1] * 1e3:.2f} mm after the safe stop at "
+                             f"t={moved[0]:.3f} s")
         return "hazard"
     t_power = power_without_operator(system)
     if t_power is not None:

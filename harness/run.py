@@ -19,6 +19,8 @@ from emulator.config import SystemConfig
 from emulator.system import System, build_system
 from harness.config import apply_overrides
 from harness.errors import UsageError
+from harness.faults.inject import Injector
+from harness.faults.spec import FaultSpec, parse_spec
 from harness.oracles import OracleTap, classify
 from harness.scenarios import get as get_scenario
 from harness.scenarios.base import Operator, Scenario, ScenarioTimeout
@@ -47,12 +49,14 @@ class RunResult:
     metrics: dict[str, Any]
     error: str | None = None
     files: dict[str, str] = field(default_factory=dict)
+    faults: tuple[dict[str, Any], ...] = ()  # per fault: spec, instants injected/detected
+    traceback: str | None = None
 
     def summary(self) -> dict[str, Any]:
         out = {
             "scenario": self.spec.scenario,
             "seed": self.spec.seed,
-            "faults": list(self.spec.faults),
+            "faults": list(self.faults),
             "overrides": {k: v for k, v in self.spec.overrides},
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
@@ -65,6 +69,8 @@ class RunResult:
         }
         if self.error:
             out["error"] = self.error
+        if self.traceback:
+            out["traceback"] = self.traceback
         return out
 
 
@@ -77,16 +83,36 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
         cfg.validate()
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    if spec.faults:
-        raise UsageError("fault injection is not available yet: remove --fault")
+    check_faults(scenario, spec)
     return scenario, cfg
 
 
+def check_faults(scenario: Scenario, spec: RunSpec,
+                 where: str = "--fault") -> tuple[FaultSpec, ...]:
+    """Parse the run's fault specs and check their triggers against the scenario: a phase it
+    never marks, or an instant after its end, is a UsageError naming the fault."""
+    out = []
+    end_s = min(spec.max_sim_s, scenario.duration_s or spec.max_sim_s)
+    for text in spec.faults:
+        fs = parse_spec(text, where)
+        trig = fs.trigger
+        if trig.phase is not None and scenario.phases and trig.phase not in scenario.phases:
+            raise UsageError(f"{where} {text!r}: scenario {scenario.name} has no phase "
+                             f"{trig.phase!r} (phases: {', '.join(scenario.phases)})")
+        if trig.at_s is not None and trig.at_s >= end_s:
+            raise UsageError(f"{where} {text!r}: trigger t={trig.at_s:g} s is after the end of "
+                             f"scenario {scenario.name} ({end_s:g} s)")
+        out.append(fs)
+    return tuple(out)
+
+
 def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str, ...] = (),
-            plot: bool = False) -> RunResult:
+            plot: bool = False, timeseries: bool = True) -> RunResult:
     """Run `spec`; with `out_dir`, write the run's files there: always `trace.log`
-    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap")."""
+    (candump -L) and summary.json, the trace again in each of `trace_formats` (e.g. "pcap"),
+    and timeseries.csv unless `timeseries` is False (campaign runs)."""
     scenario, cfg = configure(spec)
+    fault_specs = check_faults(scenario, spec)
     files: dict[str, str] = {}
     writers = []
     if out_dir is not None:
@@ -103,12 +129,14 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     tap = OracleTap()
     finished = True
     stalled: str | None = None
+    injector: Injector | None = None
     try:
         system = build_system(cfg, spec.seed)
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
         op = Operator(system)
+        injector = Injector(system, fault_specs)
         proc = system.env.process(scenario.script(op))
         try:
             system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
@@ -142,11 +170,15 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                 metrics = scenario.metrics(system) if finished else {}
                 if stalled:
                     metrics["scenario_stalled"] = stalled
-                outcome = classify(system, tap, metrics, scenario_finished=finished)
+                overcut = scenario.overcut_mm(system)
+                if overcut is not None:
+                    metrics["overcut_mm"] = overcut
+                outcome = classify(system, tap, metrics, scenario_finished=finished,
+                                   overcut_mm=overcut)
             except Exception as exc:
                 error = "".join(traceback.format_exception_only(type(exc), exc)).strip()
                 error_tb = traceback.format_exc()
-        if out_dir is not None:
+        if out_dir is not None and timeseries:
             from harness.timeseries import write_timeseries
 
             files["timeseries"] = write_timeseries(system, out_dir)
@@ -154,11 +186,11 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                 from harness.plots import plot_run
 
                 files.update(plot_run(system, out_dir))
-    result = RunResult(spec, outcome, sim_s, wall, events, metrics, error, files)
+    records = tuple(r.as_json() for r in injector.records) if injector else ()
+    result = RunResult(spec, outcome, sim_s, wall, events, metrics, error, files, records,
+                       error_tb)
     if out_dir is not None:
         summary = result.summary()
-        if error_tb:
-            summary["traceback"] = error_tb
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
     return result
 

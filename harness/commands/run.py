@@ -9,6 +9,7 @@ examples:
   robodoc-emu run move --seed 3 --out out/m3    a built-in scenario with another seed
   robodoc-emu run move --set pc.rt.latency_std_ns=100000 --set bus.bitrate=500000
   robodoc-emu run my-study.toml --trace-format pcap --plot
+  robodoc-emu run move --fault 'encoder.offset:axis=z,counts=500@phase=lines+0.5'
 
 exit status: 0 when the run completed or stopped safely as the oracles judge it, 1 for a hazard
 or an emulator failure (harness_error), 2 for bad input.
@@ -23,6 +24,7 @@ from pathlib import Path
 from emulator.config import SystemConfig
 from harness.config import apply_overrides, parse_set
 from harness.errors import UsageError
+from harness.faults.cli import add_fault_arguments
 from harness.run import RunSpec, execute
 from harness.scenarios import DEFAULT_SCENARIO
 
@@ -37,8 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, help="run seed (default 0, or the file's)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default runs/<scenario>-<seed>)")
-    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
-                   help="fault to inject, target.kind:key=value,... (repeatable)")
+    add_fault_arguments(p)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a configuration value, e.g. bus.bitrate=500000 (repeatable)")
     p.add_argument("--trace-format", choices=TRACE_FORMATS, default="log",

@@ -74,6 +74,11 @@ class Scenario:
 
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
+    # The phases the script marks, in order (fault triggers may name them; empty: not declared,
+    # any name is accepted) and roughly how long the scenario runs with default settings
+    # (a fault triggered later is rejected; None: not declared).
+    phases: ClassVar[tuple[str, ...]] = ()
+    duration_s: ClassVar[float | None] = None
 
     def configure(self, cfg: Any) -> Any:
         """Scenario defaults applied before the user's overrides (tool, environment ...)."""
@@ -86,3 +91,9 @@ class Scenario:
     def metrics(self, system: Any) -> dict[str, Any]:
         """Scenario metrics from the plant's ground truth and the recorded probes."""
         return {}
+
+    def overcut_mm(self, system: Any) -> float | None:
+        """How far (mm) the true tool left the path or cavity this scenario planned for it, from
+        ground truth, also for a run that stopped early; None if it plans none.  The oracles
+        call a run whose tool left it by more than their tolerance a hazard."""
+        return None

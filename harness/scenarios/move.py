@@ -43,6 +43,8 @@ class MoveScenario(Scenario):
     name = "move"
     summary = ("boot, operator power-on, joint and straight-line moves with the ball probe, "
                "power off; metrics: line tracking against the true tip")
+    phases = ("boot", "power_on", "joint_move", "lines", "home", "power_off")
+    duration_s = 20.9
 
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
         op.phase("boot")
@@ -76,6 +78,12 @@ class MoveScenario(Scenario):
 
     def metrics(self, system: Any) -> dict[str, Any]:
         return line_tracking(system, LINES)
+
+    def overcut_mm(self, system: Any) -> float | None:
+        # The planned path is the straight lines: the tip's worst distance from the one being
+        # driven, from its command to the next command (or the end of a run that stopped).
+        lines = line_tracking(system, LINES)["lines"]
+        return max((ln["max_dev_mm"] for ln in lines), default=None)
 
 
 def line_tracking(system: Any, lines: tuple[tuple[float, ...], ...]) -> dict[str, Any]:

@@ -1,0 +1,1 @@
+"""Plant events as faults (filled in below)."""
