@@ -22,6 +22,7 @@ from harness.errors import UsageError
 from harness.faults.inject import Injector
 from harness.faults.spec import FaultSpec, parse_spec
 from harness.oracles import OracleTap, classify
+from harness.run_end import end_after_stop
 from harness.scenarios import get as get_scenario
 from harness.scenarios.base import Operator, Scenario, ScenarioTimeout
 
@@ -138,13 +139,16 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         op = Operator(system)
         injector = Injector(system, fault_specs)
         proc = system.env.process(scenario.script(op))
+        ended = end_after_stop(system, scenario.observe_after_stop_s)
         try:
-            system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
+            system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)) | ended)
         except ScenarioTimeout as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
         else:
-            if not proc.triggered:
+            if ended.triggered and not proc.triggered:
+                finished, stalled = False, ended.value
+            elif not proc.triggered:
                 # A time budget ran out: that says nothing about safety, so no oracle verdict.
                 error = (f"scenario did not finish within max_sim_s = {spec.max_sim_s} s of "
                          "simulated time")

@@ -11,6 +11,8 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import threading
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
@@ -27,8 +29,17 @@ class WorkerLost:
     reason: str
 
 
-def _worker_main(conn: Connection) -> None:
+def _orphan_watch(parent_pid: int) -> None:
+    """A worker whose campaign process died (SIGKILL) stops at once, not after its run."""
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _worker_main(conn: Connection, parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides about Ctrl-C
+    threading.Thread(target=_orphan_watch, args=(parent_pid,), daemon=True).start()
     while True:
         try:
             task = conn.recv()
@@ -56,7 +67,7 @@ class LocalPool:
 
     def _spawn(self) -> Connection:
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker_main, args=(child,), daemon=True)
+        proc = self._ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
         proc.start()
         child.close()
         self._procs[parent] = proc

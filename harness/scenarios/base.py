@@ -79,6 +79,10 @@ class Scenario:
     # (a fault triggered later is rejected; None: not declared).
     phases: ClassVar[tuple[str, ...]] = ()
     duration_s: ClassVar[float | None] = None
+    # A script that cannot go on after a safe stop (the rail dropped without the operator)
+    # ends the run this long after it, enough for the oracles to see the arm come to rest;
+    # None: the script handles a safe stop itself (recovery) and runs to its end.
+    observe_after_stop_s: ClassVar[float | None] = None
 
     def configure(self, cfg: Any) -> Any:
         """Scenario defaults applied before the user's overrides (tool, environment ...)."""

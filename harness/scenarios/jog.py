@@ -27,6 +27,7 @@ class JogScenario(Scenario):
     summary = ("boot, operator power-on, a 0.1 rad theta-1 jog out and back, power off "
                "(about 2.2 s: quick fault campaigns)")
     phases = ("boot", "power_on", "jog_out", "jog_back", "power_off")
+    observe_after_stop_s = 2.5  # the script has no recovery: a safe stop ends it
     duration_s = 2.2
 
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:

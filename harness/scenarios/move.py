@@ -44,6 +44,7 @@ class MoveScenario(Scenario):
     summary = ("boot, operator power-on, joint and straight-line moves with the ball probe, "
                "power off; metrics: line tracking against the true tip")
     phases = ("boot", "power_on", "joint_move", "lines", "home", "power_off")
+    observe_after_stop_s = 2.5  # the script has no recovery: a safe stop ends it
     duration_s = 20.9
 
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
