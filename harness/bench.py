@@ -107,6 +107,9 @@ def run_all(repeats: int = 3, quick: bool = False) -> dict[str, Any]:
         pass
     else:
         out["plant"] = bench_plant()
+    from harness.campaign.bench import campaign_runs_per_min
+
+    out["campaign_runs_per_min"] = campaign_runs_per_min()
     return out
 
 
