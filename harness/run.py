@@ -109,10 +109,12 @@ def check_faults(scenario: Scenario, spec: RunSpec,
 
 
 def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str, ...] = (),
-            plot: bool = False, timeseries: bool = True) -> RunResult:
+            plot: bool = False, timeseries: bool = True, live: Any = None) -> RunResult:
     """Run `spec`; with `out_dir`, write the run's files there: always `trace.log`
     (candump -L) and summary.json, the trace again in each of `trace_formats` (e.g. "pcap"),
-    and timeseries.csv unless `timeseries` is False (campaign runs)."""
+    and timeseries.csv unless `timeseries` is False (campaign runs).  ``live``
+    (`harness.live.LiveOptions`) paces the run, bridges it and streams candump lines; its
+    figures go to summary.json as ``live``."""
     scenario, cfg = configure(spec)
     fault_specs = check_faults(scenario, spec)
     files: dict[str, str] = {}
@@ -132,22 +134,35 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     finished = True
     stalled: str | None = None
     injector: Injector | None = None
+    session = None
     try:
         system = build_system(cfg, spec.seed)
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
+        if live is not None:
+            import sys
+
+            from harness.live import LiveSession
+
+            session = LiveSession(system, live, sys.stdout)
         op = Operator(system)
         injector = Injector(system, fault_specs)
         proc = system.env.process(scenario.script(op))
         ended = end_after_stop(system, scenario.observe_after_stop_s)
         try:
-            system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)) | ended)
+            until = proc | system.env.timeout(ns(spec.max_sim_s)) | ended
+            if session is not None:
+                session.run(until)
+            else:
+                system.env.run(until=until)
         except ScenarioTimeout as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
         else:
-            if ended.triggered and not proc.triggered:
+            if session is not None and session.stopped_by:
+                error = f"run stopped early: {session.stopped_by}"
+            elif ended.triggered and not proc.triggered:
                 finished, stalled = False, ended.value
             elif not proc.triggered:
                 # A time budget ran out: that says nothing about safety, so no oracle verdict.
@@ -161,6 +176,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     else:
         error_tb = None
     finally:
+        if session is not None:
+            session.close()
         for writer in writers:
             writer.close()
     wall = time.perf_counter() - wall0
@@ -196,6 +213,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                        error_tb)
     if out_dir is not None:
         summary = result.summary()
+        if session is not None:
+            summary["live"] = session.summary()
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
     return result
 
