@@ -18,6 +18,8 @@ COMMANDS: dict[str, str] = {
     "dbc": "harness.commands.dbc",
     "eds": "harness.commands.eds",
     "bench": "harness.commands.bench",
+    "faults": "harness.commands.faults",
+    "campaign": "harness.commands.campaign",
 }
 
 

@@ -61,6 +61,8 @@ class MillScenario(Scenario):
     name = "mill"
     summary = ("mill a cavity in the femur block (registration from the true pose), force-"
                "controlled velocity or constant feed (mill.fcv); metrics against the plan")
+    phases = ("boot", "power_on", "approach", "mill", "retract", "power_off")
+    observe_after_stop_s = 2.5  # the script has no recovery: a safe stop ends it
 
     def configure(self, cfg: Any) -> Any:
         return replace(cfg, plant=replace(cfg.plant, initial_tool="cutter"))
@@ -100,6 +102,14 @@ class MillScenario(Scenario):
 
     def metrics(self, system: Any) -> dict[str, Any]:
         return mill_metrics(system)
+
+    def overcut_mm(self, system: Any) -> float | None:
+        # The planned cavity: how far the burr's true removal reached outside it.
+        cavity, pose, _s = plan(system.cfg)
+        femur = system.cfg.plant.femur
+        return cavity_errors(np.asarray(system.plant.bone_swept()), cavity, pose,
+                             np.asarray(femur.bone_min_m), np.asarray(femur.bone_max_m)
+                             ).overcut_mm
 
 
 def mill_metrics(system: Any) -> dict[str, Any]:
