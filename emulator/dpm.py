@@ -31,12 +31,11 @@ class DpmConfig:
 
 
 class DualPortMemory:
-    """The memory itself; `port(name, now)` gives each board its side."""
+    """The memory itself; `port(name, access_ns)` gives each board its side."""
 
     def __init__(self, cfg: DpmConfig, now: Callable[[], int]) -> None:
         self.cfg = cfg
         self._now = now
-        self._words = cfg.words
         # Per word: list of (commit_time_ns, value), oldest first, pruned as time passes.
         self._hist: list[list[tuple[int, int]]] = [[(0, 0)] for _ in range(cfg.words)]
         # Per semaphore: (owner port name or None, acquired at, released at or None)
@@ -61,6 +60,15 @@ class DualPortMemory:
         for f in self.faults:
             value = f(port, addr, value, t_ns) & 0xFFFF
         return value
+
+    def _write_word(self, addr: int, value: int, t_ns: int, now_ns: int) -> None:
+        """Commit value (16 bits) to addr at t_ns, as seen from now_ns."""
+        h = self._hist[addr]
+        last = h[-1]
+        if last[0] <= now_ns:  # older values are invisible to every future access
+            self._hist[addr] = [last, (t_ns, value & 0xFFFF)]
+        else:  # a write still pending (maybe the other port's): keep history time-ordered
+            insort(h, (t_ns, value & 0xFFFF))
 
     def peek(self, addr: int, n: int = 1) -> list[int]:
         """Words as committed now (for probes and tests; no port time is used)."""
@@ -107,62 +115,29 @@ class DpmPort:
             raise IndexError(f"DPM access {addr:#x}+{n} outside 0..{self._mem.cfg.words:#x}")
 
     def read(self, addr: int, n: int) -> list[int]:
+        """Block read of n words from addr, one access after another (see the module)."""
         self._check(addr, n)
         mem = self._mem
-        now = mem._now()
-        t = self._busy_until
-        if t < now:
-            t = now
-        step = self.access_ns
+        t = max(self._busy_until, mem._now())
         out = []
-        if mem.faults:
-            for a in range(addr, addr + n):
-                t += step
-                out.append(mem._read_word(self.name, a, t))
-        else:
-            # _read_word without fault points, inlined (the PC's and SP's block reads)
-            hist = mem._hist
-            for a in range(addr, addr + n):
-                t += step
-                h = hist[a]
-                last = h[-1]
-                if last[0] <= t:
-                    out.append(last[1])
-                else:
-                    value = 0
-                    for t_commit, v in h:
-                        if t_commit > t:
-                            break
-                        value = v
-                    out.append(value)
+        for a in range(addr, addr + n):
+            t += self.access_ns
+            out.append(mem._read_word(self.name, a, t))
         self._busy_until = t
         self.accesses += n
         return out
 
     def write(self, addr: int, words: list[int]) -> None:
-        # The hot path of the SP's 1 kHz publication: inlined range check and history update.
-        n = len(words)
+        """Block write of words at addr, one access after another (see the module)."""
+        self._check(addr, len(words))
         mem = self._mem
-        if addr < 0 or addr + n > mem._words:
-            self._check(addr, n)
         now = mem._now()
-        hist = mem._hist
-        t = self._busy_until
-        if t < now:
-            t = now
-        step = self.access_ns
-        a = addr
-        for w in words:
-            t += step
-            h = hist[a]
-            last = h[-1]
-            if last[0] <= now:  # older values are invisible to every future access
-                hist[a] = [last, (t, w & 0xFFFF)]
-            else:  # a write still pending (maybe the other port's): keep history time-ordered
-                insort(h, (t, w & 0xFFFF))
-            a += 1
+        t = max(self._busy_until, now)
+        for a, w in enumerate(words, addr):
+            t += self.access_ns
+            mem._write_word(a, w, t, now)
         self._busy_until = t
-        self.accesses += n
+        self.accesses += len(words)
 
     def sem_request(self, sem: int) -> bool:
         return self._mem._sem_request(self.name, sem, self._next_slot())
