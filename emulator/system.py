@@ -82,7 +82,8 @@ def acc_firmware_config(cfg: SystemConfig, index: int) -> AccConfig:
         chans.append(AccChannelConfig(
             name, kind, counts_per_unit=j.motor_counts_per_unit,
             torque_per_volt=j.output_torque_per_volt, inertia=j.nominal_inertia,
-            gravity_load=j.gravity_load, limit_min=j.lower_limit, limit_max=j.upper_limit,
+            gravity_load=p.gravity_loads[AXIS_INDEX[name]],
+            limit_min=j.lower_limit, limit_max=j.upper_limit,
             ferr_limit=t.ferr_limit, v_max=t.v_max, bandwidth_hz=t.bandwidth_hz,
             damping=t.damping))
     sec = cfg.acc[index]

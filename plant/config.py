@@ -95,11 +95,6 @@ class JointSpec:
         """Output-referred total inertia (link + reflected motor), typical configuration."""
         return self.output_inertia + self.reflected_motor_inertia
 
-    @property
-    def gravity_load(self) -> float:
-        """Static gravity force on the axis (N, Z only; positive = pulls towards -z)."""
-        return self.gravity_mass_kg * G_MPS2
-
 
 def _default_joints() -> tuple[JointSpec, ...]:
     # Damping of each compliance is about 5 % of critical for the motor-against-link mode;
@@ -348,9 +343,16 @@ class PlantConfig:
         raise KeyError(name)
 
     @property
+    def gravity_loads(self) -> tuple[float, ...]:
+        """Per joint: static gravity force (N) at `gravity_mps2` on the mass it lifts (Z only;
+        positive = pulls towards -z): the one source of the weight for the plant and for the
+        firmware's feed-forward."""
+        return tuple(j.gravity_mass_kg * self.gravity_mps2 for j in self.joints)
+
+    @property
     def gravity_load(self) -> float:
         """Static gravity force on Z (N), what a Z servo must hold."""
-        return self.joints[Z].gravity_mass_kg * self.gravity_mps2
+        return self.gravity_loads[Z]
 
     @property
     def motor_counts_per_unit(self) -> tuple[float, ...]:

@@ -83,7 +83,7 @@ class Plant:
         lk = cfg.links
         g = cfg.gravity_mps2
         self._m_z = js[Z].output_inertia
-        self._w_z = js[Z].gravity_mass_kg * g
+        self._w_z = cfg.gravity_load
         self._j_roll = js[3].output_inertia
         self._j_pitch = js[PITCH].output_inertia
         self._w_pitch = lk.pitch_gravity_moment_kgm * g

@@ -137,3 +137,27 @@ def test_advance_rejects_the_past_and_accepts_equal_time() -> None:
         pass
     else:
         raise AssertionError("advance_to into the past must raise")
+
+
+def test_z_feed_forward_follows_the_configured_gravity() -> None:
+    """With gravity set to Mars's, the ACC firmware's Z feed-forward is the moving mass times
+    that gravity, and it holds the plant's quill still (the weight has one source)."""
+    from emulator.config import SystemConfig
+    from emulator.system import acc_firmware_config
+    from harness.config import apply_overrides
+
+    g_mars = 3.71
+    cfg = apply_overrides(SystemConfig(), {"plant.gravity_mps2": str(g_mars)})
+    chans = [c for i in range(3) for c in acc_firmware_config(cfg, i).channels]
+    z_chan = next(c for c in chans if c.name == "z")
+    weight_n = 6.0 * g_mars                       # the Z mass of the drawing, at that gravity
+    assert math.isclose(z_chan.gravity_load, weight_n)
+    assert all(c.gravity_load == 0.0 for c in chans if c.name != "z")
+    # The feed-forward alone, through the Z amplifier, holds the quill against the weight.
+    p = Plant(replace(cfg.plant, with_environment=False), np.random.default_rng(0))
+    p.set_power(True)
+    p.set_amp_enable(Z, True)
+    p.set_amp_input(Z, z_chan.gravity_load / z_chan.torque_per_volt)
+    z0 = p.truth().q[Z]
+    _run(p, 0.5)
+    assert abs(p.truth().q[Z] - z0) < 1e-6
