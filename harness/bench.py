@@ -5,6 +5,8 @@
 - `bare_simpy`: in the same process, bare SimPy processes on an equivalent schedule (the
   boards' periodic timers plus the bus's events at the rate the system produced them), and the
   ratio of the system's event rate to it;
+- `scenarios`: per scenario the same figures in one shape (sim_s, wall_s, rtf, events_per_s,
+  baseline_events_per_s, efficiency = events_per_s / baseline_events_per_s);
 - `bus`: saturated-bus micro-benchmark; `plant`: plant alone, 10 s sampled at 1 kHz.
 """
 
@@ -88,19 +90,33 @@ def equivalent_schedule(system_result: dict[str, Any]) -> list[int]:
     return periods
 
 
+def scenario_entry(system: dict[str, Any], bare: dict[str, Any]) -> dict[str, float]:
+    """One scenario's figures: simulated and wall seconds, real-time factor, events per wall
+    second, bare SimPy's on the equivalent schedule, and their ratio (the efficiency)."""
+    rate = system["events_per_wall_s_median"]
+    base = bare["events_per_wall_s_median"]
+    return {"sim_s": system["sim_s"], "wall_s": system["wall_s_median"],
+            "rtf": system["real_time_factor_median"], "events_per_s": rate,
+            "baseline_events_per_s": base, "efficiency": rate / base}
+
+
 def run_all(repeats: int = 3, quick: bool = False) -> dict[str, Any]:
+    """Every figure, medians over `repeats` (`quick`: one repeat, a shorter bus run and no
+    plant-alone figures)."""
     from harness.bench_bus import bench_saturated_bus
 
+    repeats = 1 if quick else repeats
     out: dict[str, Any] = {"python": _python()}
-    system = bench_system(repeats=1 if quick else repeats)
+    system = bench_system(repeats=repeats)
     out["system"] = system
-    bare = bench_bare_simpy(system["sim_s"], equivalent_schedule(system),
-                            repeats=1 if quick else repeats)
+    bare = bench_bare_simpy(system["sim_s"], equivalent_schedule(system), repeats=repeats)
     out["bare_simpy"] = bare
-    out["system_vs_bare_event_rate"] = (system["events_per_wall_s_median"]
-                                        / bare["events_per_wall_s_median"])
-    out["bus"] = bench_saturated_bus(n_frames=5000 if quick else 20000,
-                                     repeats=1 if quick else repeats)
+    entry = scenario_entry(system, bare)
+    out["system_vs_bare_event_rate"] = entry["efficiency"]
+    out["scenarios"] = {system["scenario"]: entry}
+    if quick:
+        return out
+    out["bus"] = bench_saturated_bus(n_frames=20000, repeats=repeats)
     try:
         from harness.bench_plant import bench_plant
     except ImportError:
