@@ -48,6 +48,7 @@ class DualPortMemory:
 
     # -- word access at explicit instants (used by ports) ---------------------------------
     def _read_word(self, port: str, addr: int, t_ns: int) -> int:
+        """The value of addr as committed at t_ns, as the register fault points let port see it."""
         h = self._hist[addr]
         if h[-1][0] <= t_ns:
             value = h[-1][1]
@@ -61,14 +62,23 @@ class DualPortMemory:
             value = f(port, addr, value, t_ns) & 0xFFFF
         return value
 
-    def _write_word(self, addr: int, value: int, t_ns: int, now_ns: int) -> None:
-        """Commit value (16 bits) to addr at t_ns, as seen from now_ns."""
-        h = self._hist[addr]
-        last = h[-1]
-        if last[0] <= now_ns:  # older values are invisible to every future access
-            self._hist[addr] = [last, (t_ns, value & 0xFFFF)]
-        else:  # a write still pending (maybe the other port's): keep history time-ordered
-            insort(h, (t_ns, value & 0xFFFF))
+    def _read_block(self, port: str, addr: int, n: int, t_ns: int, step_ns: int) -> list[int]:
+        """Words addr..addr+n-1, word i read at t_ns + (i + 1) step_ns."""
+        return [self._read_word(port, a, t_ns + i * step_ns)
+                for i, a in enumerate(range(addr, addr + n), 1)]
+
+    def _write_block(self, addr: int, words: list[int], t_ns: int, step_ns: int,
+                     now_ns: int) -> None:
+        """Commit words from addr on, word i at t_ns + (i + 1) step_ns, as seen from now_ns."""
+        hist = self._hist
+        for i, w in enumerate(words, 1):
+            a = addr + i - 1
+            entry = (t_ns + i * step_ns, w & 0xFFFF)
+            h = hist[a]
+            if h[-1][0] <= now_ns:  # older values are invisible to every future access
+                hist[a] = [h[-1], entry]
+            else:  # a write still pending (maybe the other port's): keep history time-ordered
+                insort(h, entry)
 
     def peek(self, addr: int, n: int = 1) -> list[int]:
         """Words as committed now (for probes and tests; no port time is used)."""
@@ -119,25 +129,21 @@ class DpmPort:
         self._check(addr, n)
         mem = self._mem
         t = max(self._busy_until, mem._now())
-        out = []
-        for a in range(addr, addr + n):
-            t += self.access_ns
-            out.append(mem._read_word(self.name, a, t))
-        self._busy_until = t
+        out = mem._read_block(self.name, addr, n, t, self.access_ns)
+        self._busy_until = t + n * self.access_ns
         self.accesses += n
         return out
 
     def write(self, addr: int, words: list[int]) -> None:
         """Block write of words at addr, one access after another (see the module)."""
-        self._check(addr, len(words))
+        n = len(words)
+        self._check(addr, n)
         mem = self._mem
         now = mem._now()
         t = max(self._busy_until, now)
-        for a, w in enumerate(words, addr):
-            t += self.access_ns
-            mem._write_word(a, w, t, now)
-        self._busy_until = t
-        self.accesses += len(words)
+        mem._write_block(addr, words, t, self.access_ns, now)
+        self._busy_until = t + n * self.access_ns
+        self.accesses += n
 
     def sem_request(self, sem: int) -> bool:
         return self._mem._sem_request(self.name, sem, self._next_slot())

@@ -3,7 +3,7 @@
 May touch: the drive inputs (amplifier command volts, enable lines, the power rail) and what
 they produce (output-referred motor torque per joint, brake/friction capacity per joint, the
 spindle speed).  Nothing here holds the arm's state: `Plant` reads `torque` and `friction_cap`
-and advances each joint's motor side with `motor_step`, and calls `step_spindle`.
+and advances the joints' motor sides with `motor_steps`, and calls `step_spindle`.
 """
 
 from __future__ import annotations
@@ -31,27 +31,34 @@ class MotorSide(NamedTuple):
     viscous: float
 
 
-def motor_step(h: float, j: MotorSide, torque: float, friction_cap: float, xm: float,
-               vm: float, q: float, v: float) -> tuple[float, float, float]:
-    """One semi-implicit Euler step of a joint's motor side over h seconds.
+def motor_steps(h: float, joints: list[MotorSide], torque: list[float],
+                friction_cap: list[float], xm: list[float], vm: list[float], q: list[float],
+                v: list[float]) -> tuple[list[float], list[float], list[float]]:
+    """One semi-implicit Euler step of every joint's motor side over h seconds.
 
-    xm, vm: motor position and velocity; q, v: output position and velocity (output units).
-    Viscous friction is implicit and Coulomb friction (with the brake, `friction_cap`) is an
-    exact stick: the motor stops when the drive torque cannot break it loose.  Returns the
-    joint torque on the output shaft (evaluated at the start of the step), the new motor
-    velocity and the new motor position.
+    xm, vm: motor positions and velocities; q, v: output positions and velocities (output
+    units).  Viscous friction is implicit and Coulomb friction (with the brake,
+    `friction_cap`) is an exact stick: a motor stops when its drive torque cannot break it
+    loose.  Returns the joint torques on the output shafts (evaluated at the start of the
+    step), the new motor velocities and the new motor positions.
     """
-    ts = j.stiffness * (xm - q) + j.damping * (vm - v)
-    a = h / j.inertia
-    vp = vm + a * (torque - ts)
-    cap = a * friction_cap
-    if vp > cap:
-        vm = (vp - cap) / (1.0 + a * j.viscous)
-    elif vp < -cap:
-        vm = (vp + cap) / (1.0 + a * j.viscous)
-    else:
-        vm = 0.0
-    return ts, vm, xm + h * vm
+    ts_out, vm_out, xm_out = [], [], []
+    for (k, c, inertia, viscous), u, cap_n, x, m, qi, vi in zip(
+            joints, torque, friction_cap, xm, vm, q, v, strict=True):
+        ts = k * (x - qi) + c * (m - vi)
+        a = h / inertia
+        vp = m + a * (u - ts)
+        cap = a * cap_n
+        if vp > cap:
+            m = (vp - cap) / (1.0 + a * viscous)
+        elif vp < -cap:
+            m = (vp + cap) / (1.0 + a * viscous)
+        else:
+            m = 0.0
+        ts_out.append(ts)
+        vm_out.append(m)
+        xm_out.append(x + h * m)
+    return ts_out, vm_out, xm_out
 
 
 class Drives:

@@ -26,7 +26,7 @@ import numpy as np
 from plant import kinematics
 from plant.config import PITCH, PlantConfig, Z
 from plant.contact import Primitive
-from plant.drives import Drives, MotorSide, motor_step
+from plant.drives import Drives, MotorSide, motor_steps
 from plant.sensors import Encoders, ForceSensor, tool_compliance_flange
 from plant.tool_contact import ToolContact
 from plant.truth import ContactInfo, Probe, Truth
@@ -74,6 +74,7 @@ class Plant:
         self._k = [j.stiffness for j in js]
         self._lo = [j.lower_limit for j in js]
         self._hi = [j.upper_limit for j in js]
+        self._limits = list(zip(self._lo, self._hi, strict=True))
         self._kstop = [j.stop_stiffness or j.stiffness for j in js]
         self._cstop = [5.0 * j.damping for j in js]
         self._trans = [j.transmission for j in js]
@@ -375,13 +376,11 @@ class Plant:
         else:
             e0, e1, e2, e3, e4 = self._tool_loads(h, q, v, sp)
         # --- joint springs and motor side, then the hard stops on the output side
-        ts = []
-        for i, (j, u, cap) in enumerate(zip(self._motor, self._drives.torque,
-                                            self._drives.friction_cap, strict=True)):
-            t, vm[i], xm[i] = motor_step(h, j, u, cap, xm[i], vm[i], q[i], v[i])
-            if not self._lo[i] <= q[i] <= self._hi[i]:
-                t += self._stop_torque(i, q[i], v[i])
-            ts.append(t)
+        ts, vm, xm = motor_steps(h, self._motor, self._drives.torque, self._drives.friction_cap,
+                                 xm, vm, q, v)
+        for i, (lo, hi) in enumerate(self._limits):
+            if not lo <= q[i] <= hi:
+                ts[i] += self._stop_torque(i, q[i], v[i])
         ts0, ts1, ts2, ts3, ts4 = ts
         v0, v1, v2, v3, v4 = v
         # --- output side: coupled theta1/theta2, then the decoupled axes
