@@ -58,8 +58,9 @@ class DualPortMemory:
                 if t_commit > t_ns:
                     break
                 value = v
-        for f in self.faults:
-            value = f(port, addr, value, t_ns) & 0xFFFF
+        if self.faults:
+            for f in self.faults:
+                value = f(port, addr, value, t_ns) & 0xFFFF
         return value
 
     def _read_block(self, port: str, addr: int, n: int, t_ns: int, step_ns: int) -> list[int]:

@@ -3,13 +3,12 @@
 May touch: the drive inputs (amplifier command volts, enable lines, the power rail) and what
 they produce (output-referred motor torque per joint, brake/friction capacity per joint, the
 spindle speed).  Nothing here holds the arm's state: `Plant` reads `torque` and `friction_cap`
-and advances the joints' motor sides with `motor_steps`, and calls `step_spindle`.
+in its step and calls `step_spindle`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 from plant.config import SPINDLE, PlantConfig
 
@@ -19,46 +18,6 @@ DAC_LIMIT_V = 10.0   # amplifier command range, +-
 def clip(x: float, lo: float, hi: float) -> float:
     """x limited to [lo, hi]."""
     return lo if x < lo else (hi if x > hi else x)
-
-
-class MotorSide(NamedTuple):
-    """One joint's drive train up to the output shaft, output-referred: the joint spring and
-    its structural damping, the reflected motor inertia and the viscous friction."""
-
-    stiffness: float
-    damping: float
-    inertia: float
-    viscous: float
-
-
-def motor_steps(h: float, joints: list[MotorSide], torque: list[float],
-                friction_cap: list[float], xm: list[float], vm: list[float], q: list[float],
-                v: list[float]) -> tuple[list[float], list[float], list[float]]:
-    """One semi-implicit Euler step of every joint's motor side over h seconds.
-
-    xm, vm: motor positions and velocities; q, v: output positions and velocities (output
-    units).  Viscous friction is implicit and Coulomb friction (with the brake,
-    `friction_cap`) is an exact stick: a motor stops when its drive torque cannot break it
-    loose.  Returns the joint torques on the output shafts (evaluated at the start of the
-    step), the new motor velocities and the new motor positions.
-    """
-    ts_out, vm_out, xm_out = [], [], []
-    for (k, c, inertia, viscous), u, cap_n, x, m, qi, vi in zip(
-            joints, torque, friction_cap, xm, vm, q, v, strict=True):
-        ts = k * (x - qi) + c * (m - vi)
-        a = h / inertia
-        vp = m + a * (u - ts)
-        cap = a * cap_n
-        if vp > cap:
-            m = (vp - cap) / (1.0 + a * viscous)
-        elif vp < -cap:
-            m = (vp + cap) / (1.0 + a * viscous)
-        else:
-            m = 0.0
-        ts_out.append(ts)
-        vm_out.append(m)
-        xm_out.append(x + h * m)
-    return ts_out, vm_out, xm_out
 
 
 class Drives:
@@ -130,10 +89,9 @@ class Drives:
         self.friction_cap[axis] = self._coulomb[axis] + (0.0 if live else self._brake[axis])
 
     def step_spindle(self, h: float) -> None:
-        """First-order velocity loop of the spindle over h seconds."""
-        if self.rpm != self.spin_target_rpm:
-            target = self.spin_target_rpm
-            a = 1.0 - math.exp(-h / self._spindle.time_constant_s)
-            self.rpm += (target - self.rpm) * a
-            if abs(self.rpm - target) < 1e-3:
-                self.rpm = target
+        """First-order velocity loop of the spindle over h seconds (at its target: no change)."""
+        target = self.spin_target_rpm
+        a = 1.0 - math.exp(-h / self._spindle.time_constant_s)
+        self.rpm += (target - self.rpm) * a
+        if abs(self.rpm - target) < 1e-3:
+            self.rpm = target

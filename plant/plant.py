@@ -26,7 +26,7 @@ import numpy as np
 from plant import kinematics
 from plant.config import PITCH, PlantConfig, Z
 from plant.contact import Primitive
-from plant.drives import Drives, MotorSide, motor_steps
+from plant.drives import Drives
 from plant.sensors import Encoders, ForceSensor, tool_compliance_flange
 from plant.tool_contact import ToolContact
 from plant.truth import ContactInfo, Probe, Truth
@@ -35,6 +35,18 @@ from plant.workspace import Workspace, build_default
 _sin = math.sin
 _cos = math.cos
 _tuple_new = tuple.__new__
+
+
+class JointConst(NamedTuple):
+    """One joint's drive train and stops, output-referred: the joint spring and its
+    structural damping, the reflected motor inertia, the viscous friction, the limits."""
+
+    stiffness: float
+    damping: float
+    inertia: float
+    viscous: float
+    lower: float
+    upper: float
 
 
 class FreeCube(NamedTuple):
@@ -74,12 +86,11 @@ class Plant:
         self._k = [j.stiffness for j in js]
         self._lo = [j.lower_limit for j in js]
         self._hi = [j.upper_limit for j in js]
-        self._limits = list(zip(self._lo, self._hi, strict=True))
         self._kstop = [j.stop_stiffness or j.stiffness for j in js]
         self._cstop = [5.0 * j.damping for j in js]
         self._trans = [j.transmission for j in js]
-        self._motor = [MotorSide(j.stiffness, j.damping, j.reflected_motor_inertia,
-                                 j.viscous_friction) for j in js]
+        self._joints = [JointConst(j.stiffness, j.damping, j.reflected_motor_inertia,
+                                   j.viscous_friction, j.lower_limit, j.upper_limit) for j in js]
         self._max_step_s = cfg.max_step_s
         lk = cfg.links
         g = cfg.gravity_mps2
@@ -359,30 +370,46 @@ class Plant:
     def _step(self, h: float) -> None:
         """One semi-implicit Euler step of length h: tool loads, motor sides, output sides."""
         s = self._s
-        q = s[0:5]
-        v = s[5:10]
-        xm = s[10:15]
-        vm = s[15:20]
-        q0, q1, q2, q3, q4 = q
+        q0, q1, q2, q3, q4, v0, v1, v2, v3, v4 = s[0:10]
         sp = _sin(q4)
         # --- free space?  While the rigid tool point stays inside the cached clearance cube
         # nothing can touch it.  Its displacement since the scan is bounded by joint motion
         # times lever arms, so the trigonometry is not even needed to know that.
-        fc = self._free
-        if (fc.lever0_m * abs(q0 - fc.q0) + fc.lever1_m * abs(q1 - fc.q1) + abs(q2 - fc.q2)
-                + fc.lever_tool_m * (abs(q3 - fc.q3) + abs(q4 - fc.q4)) < fc.clear_m
-                and fc.version == self.workspace.version):
+        f0, f1, f2, f3, f4, clear, lever0, lever1, lever_tool, version = self._free
+        if (lever0 * abs(q0 - f0) + lever1 * abs(q1 - f1) + abs(q2 - f2)
+                + lever_tool * (abs(q3 - f3) + abs(q4 - f4)) < clear
+                and version == self.workspace.version):
             e0 = e1 = e2 = e3 = e4 = 0.0
         else:
-            e0, e1, e2, e3, e4 = self._tool_loads(h, q, v, sp)
-        # --- joint springs and motor side, then the hard stops on the output side
-        ts, vm, xm = motor_steps(h, self._motor, self._drives.torque, self._drives.friction_cap,
-                                 xm, vm, q, v)
-        for i, (lo, hi) in enumerate(self._limits):
-            if not lo <= q[i] <= hi:
-                ts[i] += self._stop_torque(i, q[i], v[i])
+            e0, e1, e2, e3, e4 = self._tool_loads(h, s[0:5], s[5:10], sp)
+        # --- each joint: the spring torque, the motor side (viscous friction implicit,
+        # Coulomb friction and the brake an exact stick: the motor stops when its drive torque
+        # cannot break it loose), the hard stop on the output side
+        ns = s[:]                         # the new state
+        ts = [0.0] * 5
+        torque = self._drives.torque
+        friction_cap = self._drives.friction_cap
+        for i, (k, c, inertia, viscous, lo, hi) in enumerate(self._joints):
+            qi = s[i]
+            vi = s[5 + i]
+            xm = s[10 + i]
+            vm = s[15 + i]
+            t = k * (xm - qi) + c * (vm - vi)
+            a = h / inertia
+            vp = vm + a * (torque[i] - t)
+            cap = a * friction_cap[i]
+            if vp > cap:
+                vm = (vp - cap) / (1.0 + a * viscous)
+            elif vp < -cap:
+                vm = (vp + cap) / (1.0 + a * viscous)
+            else:
+                vm = 0.0
+            ns[10 + i] = xm + h * vm
+            ns[15 + i] = vm
+            if not lo <= qi <= hi:
+                t += self._stop_torque(i, qi, vi)
+            ts[i] = t
         ts0, ts1, ts2, ts3, ts4 = ts
-        v0, v1, v2, v3, v4 = v
         # --- output side: coupled theta1/theta2, then the decoupled axes
         ia, ib, m22 = self._ia, self._ib, self._id
         c2 = _cos(q1)
@@ -399,10 +426,12 @@ class Plant:
         v2 += h * (ts2 - self._w_z + e2) / self._m_z
         v3 += h * (ts3 + e3) / self._j_roll
         v4 += h * (ts4 - self._w_pitch * sp + e4) / self._j_pitch
-        self._s = [q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4,
-                   v0, v1, v2, v3, v4, *xm, *vm]
+        ns[0:10] = (q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4,
+                    v0, v1, v2, v3, v4)
+        self._s = ns
         self._stale = True
-        self._drives.step_spindle(h)
+        if self._drives.rpm != self._drives.spin_target_rpm:
+            self._drives.step_spindle(h)
 
     def _tool_loads(self, h: float, q: list[float], v: list[float],
                     sp: float) -> tuple[float, float, float, float, float]:

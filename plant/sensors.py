@@ -160,6 +160,6 @@ class ForceSensor:
             i = 0
         self._noise_i = i + 6
         sat = self._sat
-        return tuple(clip(w * g + o + n * s, -sat, sat) for w, g, o, n, s in
-                     zip(wrench, self._gain, self._bias, nz[i:i + 6], self._noise_std,
-                         strict=True))
+        return tuple([clip(w * g + o + n * s, -sat, sat) for w, g, o, n, s in
+                      zip(wrench, self._gain, self._bias, nz[i:i + 6], self._noise_std,
+                          strict=True)])

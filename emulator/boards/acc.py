@@ -57,12 +57,9 @@ class AccBoard(Board):
 
     def write_dac(self, ch: int, counts: int) -> None:
         top = self._dac_max
-        counts = int(counts)
-        counts = top if counts > top else (-top if counts < -top else counts)
-        faults = self.dac_faults[ch]
-        if faults:
-            for f in faults:
-                counts = max(-top, min(top, int(f(counts))))
+        counts = max(-top, min(top, int(counts)))   # the DAC's code range
+        for f in self.dac_faults[ch]:
+            counts = max(-top, min(top, int(f(counts))))
         if counts == self.dac_counts[ch] and self._dac_written[ch]:
             return  # the DAC holds its output: rewriting the same code changes nothing
         self.dac_counts[ch] = counts
