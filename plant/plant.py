@@ -27,6 +27,7 @@ from plant import kinematics
 from plant.config import PITCH, PlantConfig, Z
 from plant.contact import Primitive
 from plant.drives import Drives
+from plant.free_space import NO_FREE, free_cube
 from plant.sensors import Encoders, ForceSensor, tool_compliance_flange
 from plant.tool_contact import ToolContact
 from plant.truth import ContactInfo, Probe, Truth
@@ -47,26 +48,6 @@ class JointConst(NamedTuple):
     viscous: float
     lower: float
     upper: float
-
-
-class FreeCube(NamedTuple):
-    """Free space around the joint positions q0..q4 of the last scan: while the bound
-    lever0 |dq0| + lever1 |dq1| + |dq2| + lever_tool (|dq3| + |dq4|) stays below clear_m
-    and the workspace keeps `version`, nothing can touch the tool."""
-
-    q0: float
-    q1: float
-    q2: float
-    q3: float
-    q4: float
-    clear_m: float
-    lever0_m: float
-    lever1_m: float
-    lever_tool_m: float
-    version: int
-
-
-_NO_FREE = FreeCube(0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1)  # negative size
 
 
 class Plant:
@@ -193,7 +174,7 @@ class Plant:
     def _invalidate(self) -> None:
         """Drop every cached result derived from the inputs (the one place that does): the
         free-space cube here and the tool contact's caches."""
-        self._free = _NO_FREE
+        self._free = NO_FREE
         self._contact.invalidate()
 
     # ------------------------------------------------------------------ time
@@ -352,14 +333,6 @@ class Plant:
         g = self._g
         return kinematics.flange_rotation(g[4], self._s[PITCH])
 
-    def _free_cube(self, clear_m: float) -> FreeCube:
-        """The free-space bound around the current joint positions, for a clearance (m) of
-        the rigid tool point: lever arms from each joint axis to the tool point."""
-        lt = math.sqrt(sum(t * t for t in self._toff)) * (1.0 + 1e-9)
-        la1 = self._l2 * (1.0 + 1e-9) + lt
-        return FreeCube(*self._s[0:5], clear_m, self._l1 * (1.0 + 1e-9) + la1, la1, lt,
-                        self.workspace.version)
-
     def _stop_torque(self, i: int, qi: float, vi: float) -> float:
         """Hard stop (spring-damper) beyond a joint limit."""
         lo = self._lo[i]
@@ -459,9 +432,10 @@ class Plant:
         tc = self._contact
         cands, cutting, clear = tc.candidates(p0x, p0y, p0z)
         if clear is None or cands or cutting or tc.external_on:
-            self._free = _NO_FREE
+            self._free = NO_FREE
         else:
-            self._free = self._free_cube(clear)
+            self._free = free_cube(self._s[0:5], self._l1, self._l2, self._toff, clear,
+                                    self.workspace.version)
         rig = tc.rig
         if not (cands or tc.hand_on or cutting or rig[0] or rig[1] or rig[2]):
             tc.release()

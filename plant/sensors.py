@@ -64,14 +64,10 @@ def tool_compliance_flange(tool: ToolSpec, sensor: SensorSpec, sensor_offset_m: 
                  for i in range(3))  # type: ignore[return-value]
 
 
-def encoder_counts(position: float, counts_per_unit: float) -> int:
-    """Incremental encoder reading: the count of whole quadrature edges passed (floor)."""
-    return math.floor(position * counts_per_unit)
-
-
 class Encoders:
     """The primary (motor shaft) and redundant (output shaft) encoders of the five joints,
-    with the joints' zero offsets (a calibration error of the true robot)."""
+    with the joints' zero offsets (a calibration error of the true robot).  A reading is the
+    count of whole quadrature edges passed: floor(position * counts per unit)."""
 
     def __init__(self, joints: tuple[JointSpec, ...], offsets: tuple[float, ...]) -> None:
         self._offset = tuple(offsets)
@@ -80,11 +76,11 @@ class Encoders:
 
     def motor(self, axis: int, motor_q: float) -> int:
         """Primary encoder count of `axis` at motor position motor_q (output units)."""
-        return encoder_counts(motor_q + self._offset[axis], self._motor_cpu[axis])
+        return math.floor((motor_q + self._offset[axis]) * self._motor_cpu[axis])
 
     def output(self, axis: int, q: float) -> int:
         """Redundant encoder count of `axis` at output position q."""
-        return encoder_counts(q + self._offset[axis], self._output_cpu[axis])
+        return math.floor((q + self._offset[axis]) * self._output_cpu[axis])
 
 
 class ForceSensor:
