@@ -72,14 +72,15 @@ class DualPortMemory:
                      now_ns: int) -> None:
         """Commit words from addr on, word i at t_ns + (i + 1) step_ns, as seen from now_ns."""
         hist = self._hist
-        for i, w in enumerate(words, 1):
-            a = addr + i - 1
-            entry = (t_ns + i * step_ns, w & 0xFFFF)
+        t = t_ns
+        for a, w in enumerate(words, addr):
+            t += step_ns
             h = hist[a]
-            if h[-1][0] <= now_ns:  # older values are invisible to every future access
-                hist[a] = [h[-1], entry]
+            last = h[-1]
+            if last[0] <= now_ns:  # older values are invisible to every future access
+                hist[a] = [last, (t, w & 0xFFFF)]
             else:  # a write still pending (maybe the other port's): keep history time-ordered
-                insort(h, entry)
+                insort(h, (t, w & 0xFFFF))
 
     def peek(self, addr: int, n: int = 1) -> list[int]:
         """Words as committed now (for probes and tests; no port time is used)."""
