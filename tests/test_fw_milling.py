@@ -185,8 +185,9 @@ def test_unreachable_cavity_is_rejected_before_moving():
 
 
 def test_pause_while_milling_stops_the_spindle_on_the_wire():
-    """The SP's force pause mid-cut: the PC aborts the mill verb and the spindle speed it
-    sends to ACC 3 drops to zero at once (what ACC 3 receives, not a firmware variable)."""
+    """The SP's force pause mid-cut: the PC stops the mill verb (kept for the recovery) and
+    the spindle speed it sends to ACC 3 drops to zero at once (what ACC 3 receives, not a
+    firmware variable)."""
     from test_fw_pc import World, _ready
 
     from firmware import canmatrix as cm
@@ -221,5 +222,7 @@ def test_pause_while_milling_stops_the_spindle_on_the_wire():
             w.sp.on_sample((0, 0, 600, 0, 0, 0))  # 59 N: above pause, below stop
         w.tick()
     assert w.pc.state == "paused"
-    assert "verb_abort" in w.kinds()
+    # the mill verb is kept for the recovery (firmware.recovery), no longer running
+    assert "motion_interrupted" in w.kinds() and w.pc.recovery.interrupted.verb.name == "mill"
+    assert w.pc.verb is None or w.pc.verb.name == "back_off"
     assert spindle_on_wire() == 0.0

@@ -10,7 +10,8 @@ from harness.errors import UsageError
 from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
-_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill")
+_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill",
+                    "harness.scenarios.obstacle")
 _loaded = False
 
 
