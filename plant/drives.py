@@ -3,13 +3,12 @@
 May touch: the drive inputs (amplifier command volts, enable lines, the power rail) and what
 they produce (output-referred motor torque per joint, brake/friction capacity per joint, the
 spindle speed).  Nothing here holds the arm's state: `Plant` reads `torque` and `friction_cap`
-and advances each joint's motor side with `motor_step`, and calls `step_spindle`.
+in its step and calls `step_spindle`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 from plant.config import SPINDLE, PlantConfig
 
@@ -19,39 +18,6 @@ DAC_LIMIT_V = 10.0   # amplifier command range, +-
 def clip(x: float, lo: float, hi: float) -> float:
     """x limited to [lo, hi]."""
     return lo if x < lo else (hi if x > hi else x)
-
-
-class MotorSide(NamedTuple):
-    """One joint's drive train up to the output shaft, output-referred: the joint spring and
-    its structural damping, the reflected motor inertia and the viscous friction."""
-
-    stiffness: float
-    damping: float
-    inertia: float
-    viscous: float
-
-
-def motor_step(h: float, j: MotorSide, torque: float, friction_cap: float, xm: float,
-               vm: float, q: float, v: float) -> tuple[float, float, float]:
-    """One semi-implicit Euler step of a joint's motor side over h seconds.
-
-    xm, vm: motor position and velocity; q, v: output position and velocity (output units).
-    Viscous friction is implicit and Coulomb friction (with the brake, `friction_cap`) is an
-    exact stick: the motor stops when the drive torque cannot break it loose.  Returns the
-    joint torque on the output shaft (evaluated at the start of the step), the new motor
-    velocity and the new motor position.
-    """
-    ts = j.stiffness * (xm - q) + j.damping * (vm - v)
-    a = h / j.inertia
-    vp = vm + a * (torque - ts)
-    cap = a * friction_cap
-    if vp > cap:
-        vm = (vp - cap) / (1.0 + a * j.viscous)
-    elif vp < -cap:
-        vm = (vp + cap) / (1.0 + a * j.viscous)
-    else:
-        vm = 0.0
-    return ts, vm, xm + h * vm
 
 
 class Drives:
@@ -123,10 +89,9 @@ class Drives:
         self.friction_cap[axis] = self._coulomb[axis] + (0.0 if live else self._brake[axis])
 
     def step_spindle(self, h: float) -> None:
-        """First-order velocity loop of the spindle over h seconds."""
-        if self.rpm != self.spin_target_rpm:
-            target = self.spin_target_rpm
-            a = 1.0 - math.exp(-h / self._spindle.time_constant_s)
-            self.rpm += (target - self.rpm) * a
-            if abs(self.rpm - target) < 1e-3:
-                self.rpm = target
+        """First-order velocity loop of the spindle over h seconds (at its target: no change)."""
+        target = self.spin_target_rpm
+        a = 1.0 - math.exp(-h / self._spindle.time_constant_s)
+        self.rpm += (target - self.rpm) * a
+        if abs(self.rpm - target) < 1e-3:
+            self.rpm = target

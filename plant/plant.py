@@ -26,7 +26,8 @@ import numpy as np
 from plant import kinematics
 from plant.config import PITCH, PlantConfig, Z
 from plant.contact import Primitive
-from plant.drives import Drives, MotorSide, motor_step
+from plant.drives import Drives
+from plant.free_space import NO_FREE, free_cube
 from plant.sensors import Encoders, ForceSensor, tool_compliance_flange
 from plant.tool_contact import ToolContact
 from plant.truth import ContactInfo, Probe, Truth
@@ -37,24 +38,16 @@ _cos = math.cos
 _tuple_new = tuple.__new__
 
 
-class FreeCube(NamedTuple):
-    """Free space around the joint positions q0..q4 of the last scan: while the bound
-    lever0 |dq0| + lever1 |dq1| + |dq2| + lever_tool (|dq3| + |dq4|) stays below clear_m
-    and the workspace keeps `version`, nothing can touch the tool."""
+class JointConst(NamedTuple):
+    """One joint's drive train and stops, output-referred: the joint spring and its
+    structural damping, the reflected motor inertia, the viscous friction, the limits."""
 
-    q0: float
-    q1: float
-    q2: float
-    q3: float
-    q4: float
-    clear_m: float
-    lever0_m: float
-    lever1_m: float
-    lever_tool_m: float
-    version: int
-
-
-_NO_FREE = FreeCube(0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1)  # negative size
+    stiffness: float
+    damping: float
+    inertia: float
+    viscous: float
+    lower: float
+    upper: float
 
 
 class Plant:
@@ -77,13 +70,13 @@ class Plant:
         self._kstop = [j.stop_stiffness or j.stiffness for j in js]
         self._cstop = [5.0 * j.damping for j in js]
         self._trans = [j.transmission for j in js]
-        self._motor = [MotorSide(j.stiffness, j.damping, j.reflected_motor_inertia,
-                                 j.viscous_friction) for j in js]
+        self._joints = [JointConst(j.stiffness, j.damping, j.reflected_motor_inertia,
+                                   j.viscous_friction, j.lower_limit, j.upper_limit) for j in js]
         self._max_step_s = cfg.max_step_s
         lk = cfg.links
         g = cfg.gravity_mps2
         self._m_z = js[Z].output_inertia
-        self._w_z = js[Z].gravity_mass_kg * g
+        self._w_z = cfg.gravity_load
         self._j_roll = js[3].output_inertia
         self._j_pitch = js[PITCH].output_inertia
         self._w_pitch = lk.pitch_gravity_moment_kgm * g
@@ -181,7 +174,7 @@ class Plant:
     def _invalidate(self) -> None:
         """Drop every cached result derived from the inputs (the one place that does): the
         free-space cube here and the tool contact's caches."""
-        self._free = _NO_FREE
+        self._free = NO_FREE
         self._contact.invalidate()
 
     # ------------------------------------------------------------------ time
@@ -340,14 +333,6 @@ class Plant:
         g = self._g
         return kinematics.flange_rotation(g[4], self._s[PITCH])
 
-    def _free_cube(self, clear_m: float) -> FreeCube:
-        """The free-space bound around the current joint positions, for a clearance (m) of
-        the rigid tool point: lever arms from each joint axis to the tool point."""
-        lt = math.sqrt(sum(t * t for t in self._toff)) * (1.0 + 1e-9)
-        la1 = self._l2 * (1.0 + 1e-9) + lt
-        return FreeCube(*self._s[0:5], clear_m, self._l1 * (1.0 + 1e-9) + la1, la1, lt,
-                        self.workspace.version)
-
     def _stop_torque(self, i: int, qi: float, vi: float) -> float:
         """Hard stop (spring-damper) beyond a joint limit."""
         lo = self._lo[i]
@@ -358,32 +343,46 @@ class Plant:
     def _step(self, h: float) -> None:
         """One semi-implicit Euler step of length h: tool loads, motor sides, output sides."""
         s = self._s
-        q = s[0:5]
-        v = s[5:10]
-        xm = s[10:15]
-        vm = s[15:20]
-        q0, q1, q2, q3, q4 = q
+        q0, q1, q2, q3, q4, v0, v1, v2, v3, v4 = s[0:10]
         sp = _sin(q4)
         # --- free space?  While the rigid tool point stays inside the cached clearance cube
         # nothing can touch it.  Its displacement since the scan is bounded by joint motion
         # times lever arms, so the trigonometry is not even needed to know that.
-        fc = self._free
-        if (fc.lever0_m * abs(q0 - fc.q0) + fc.lever1_m * abs(q1 - fc.q1) + abs(q2 - fc.q2)
-                + fc.lever_tool_m * (abs(q3 - fc.q3) + abs(q4 - fc.q4)) < fc.clear_m
-                and fc.version == self.workspace.version):
+        f0, f1, f2, f3, f4, clear, lever0, lever1, lever_tool, version = self._free
+        if (lever0 * abs(q0 - f0) + lever1 * abs(q1 - f1) + abs(q2 - f2)
+                + lever_tool * (abs(q3 - f3) + abs(q4 - f4)) < clear
+                and version == self.workspace.version):
             e0 = e1 = e2 = e3 = e4 = 0.0
         else:
-            e0, e1, e2, e3, e4 = self._tool_loads(h, q, v, sp)
-        # --- joint springs and motor side, then the hard stops on the output side
-        ts = []
-        for i, (j, u, cap) in enumerate(zip(self._motor, self._drives.torque,
-                                            self._drives.friction_cap, strict=True)):
-            t, vm[i], xm[i] = motor_step(h, j, u, cap, xm[i], vm[i], q[i], v[i])
-            if not self._lo[i] <= q[i] <= self._hi[i]:
-                t += self._stop_torque(i, q[i], v[i])
-            ts.append(t)
+            e0, e1, e2, e3, e4 = self._tool_loads(h, s[0:5], s[5:10], sp)
+        # --- each joint: the spring torque, the motor side (viscous friction implicit,
+        # Coulomb friction and the brake an exact stick: the motor stops when its drive torque
+        # cannot break it loose), the hard stop on the output side
+        ns = s[:]                         # the new state
+        ts = [0.0] * 5
+        torque = self._drives.torque
+        friction_cap = self._drives.friction_cap
+        for i, (k, c, inertia, viscous, lo, hi) in enumerate(self._joints):
+            qi = s[i]
+            vi = s[5 + i]
+            xm = s[10 + i]
+            vm = s[15 + i]
+            t = k * (xm - qi) + c * (vm - vi)
+            a = h / inertia
+            vp = vm + a * (torque[i] - t)
+            cap = a * friction_cap[i]
+            if vp > cap:
+                vm = (vp - cap) / (1.0 + a * viscous)
+            elif vp < -cap:
+                vm = (vp + cap) / (1.0 + a * viscous)
+            else:
+                vm = 0.0
+            ns[10 + i] = xm + h * vm
+            ns[15 + i] = vm
+            if not lo <= qi <= hi:
+                t += self._stop_torque(i, qi, vi)
+            ts[i] = t
         ts0, ts1, ts2, ts3, ts4 = ts
-        v0, v1, v2, v3, v4 = v
         # --- output side: coupled theta1/theta2, then the decoupled axes
         ia, ib, m22 = self._ia, self._ib, self._id
         c2 = _cos(q1)
@@ -400,10 +399,12 @@ class Plant:
         v2 += h * (ts2 - self._w_z + e2) / self._m_z
         v3 += h * (ts3 + e3) / self._j_roll
         v4 += h * (ts4 - self._w_pitch * sp + e4) / self._j_pitch
-        self._s = [q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4,
-                   v0, v1, v2, v3, v4, *xm, *vm]
+        ns[0:10] = (q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4,
+                    v0, v1, v2, v3, v4)
+        self._s = ns
         self._stale = True
-        self._drives.step_spindle(h)
+        if self._drives.rpm != self._drives.spin_target_rpm:
+            self._drives.step_spindle(h)
 
     def _tool_loads(self, h: float, q: list[float], v: list[float],
                     sp: float) -> tuple[float, float, float, float, float]:
@@ -431,9 +432,10 @@ class Plant:
         tc = self._contact
         cands, cutting, clear = tc.candidates(p0x, p0y, p0z)
         if clear is None or cands or cutting or tc.external_on:
-            self._free = _NO_FREE
+            self._free = NO_FREE
         else:
-            self._free = self._free_cube(clear)
+            self._free = free_cube(self._s[0:5], self._l1, self._l2, self._toff, clear,
+                                    self.workspace.version)
         rig = tc.rig
         if not (cands or tc.hand_on or cutting or rig[0] or rig[1] or rig[2]):
             tc.release()
