@@ -104,6 +104,7 @@ def pc_firmware_config(cfg: SystemConfig) -> PcConfig:
     kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
                           tool_offset_m=tuple(tool.offset_m), elbow=1)
     return replace(cfg.pc.firmware, period_ns=cfg.pc.clock.period_ns, kin=kin,
+                   tool_name=p.initial_tool,
                    joint_limits=tuple((j.lower_limit, j.upper_limit) for j in p.joints))
 
 

@@ -75,24 +75,51 @@ def _spaced(a: float, b: float, step: float) -> list[float]:
 
 
 def cut_path(cavity: Cavity, tool_radius_m: float, layer_depth_m: float, stepover_m: float,
-             clearance_m: float) -> tuple[Point, ...]:
-    """Burr-centre waypoints (CT frame) milling `cavity` with a ball burr of `tool_radius_m`."""
+             clearance_m: float, finish_allowance_m: float = 0.0,
+             finish_stepover_m: float = 0.001) -> tuple[Point, ...]:
+    """Burr-centre waypoints (CT frame) milling `cavity` with a ball burr of `tool_radius_m`.
+
+    With `finish_allowance_m` > 0 the layers rough the cavity shrunk by that allowance on the
+    walls and the floor; a finishing pass then takes the allowance off: contours around the
+    walls every `finish_stepover_m` of depth, then the floor rastered `finish_stepover_m` apart.
+    """
     r = tool_radius_m
     if abs(cavity.corner_radius_m - r) > 1e-9:
         raise ValueError(f"cavity: corner_radius_m {cavity.corner_radius_m} must equal the "
                          f"burr radius {r} (the shape a ball burr mills)")
     if not (layer_depth_m > 0.0 and 0.0 < stepover_m <= 2.0 * r and clearance_m >= 0.0):
         raise ValueError("layer_depth_m > 0, 0 < stepover_m <= burr diameter, clearance_m >= 0")
+    if not (finish_allowance_m >= 0.0 and 0.0 < finish_stepover_m <= 2.0 * r):
+        raise ValueError("finish_allowance_m >= 0, 0 < finish_stepover_m <= burr diameter")
     (x0, y0, z0), (x1, y1, _z1) = ([c + r for c in cavity.lo_m], [c - r for c in cavity.hi_m])
     top = cavity.hi_m[2]
-    ys = _spaced(y0, y1, stepover_m) if y1 - y0 > 1e-12 else [y0]
     safe = top + clearance_m
+    a = finish_allowance_m
+    # The roughing box: the centre box shrunk by the allowance (not past its middle).
+    ax, ay = min(a, 0.5 * (x1 - x0)), min(a, 0.5 * (y1 - y0))
+    az = min(a, top - z0)
+    rough = _layers((x0 + ax, y0 + ay, z0 + az), (x1 - ax, y1 - ay), top, layer_depth_m,
+                    stepover_m)
+    path: list[Point] = [(rough[0][0], rough[0][1], safe), *rough]
+    if a > 0.0:
+        # Up through the roughed (empty) core, over to a corner above the bone, then finish.
+        path.append((path[-1][0], path[-1][1], top))
+        path += _finish((x0, y0, z0), (x1, y1), top, finish_stepover_m)
+    path.append((path[-1][0], path[-1][1], safe))
+    return _drop_repeats(path)
+
+
+def _layers(lo: Point, hi: tuple[float, float], top: float, layer_depth_m: float,
+            stepover_m: float) -> list[Point]:
+    """Zig-zag layers of the centre box lo..hi from `top` down to lo[2], ramped entries."""
+    (x0, y0, z0), (x1, y1) = lo, hi
+    ys = _spaced(y0, y1, stepover_m) if y1 - y0 > 1e-12 else [y0]
     cur = x0
 
     def other(x: float) -> float:
         return x1 if x == x0 else x0
 
-    path: list[Point] = [(x0, ys[0], safe), (x0, ys[0], top)]
+    path: list[Point] = [(x0, ys[0], top)]
     order = ys
     for level in _spaced(top, z0, layer_depth_m)[1:]:
         # Ramp down along the layer's first line, then cut that line again at the level.
@@ -102,8 +129,23 @@ def cut_path(cavity: Cavity, tool_radius_m: float, layer_depth_m: float, stepove
             cur = other(cur)
             path.append((cur, y, level))
         order = order[::-1]  # the next layer runs the lines back, from where this one ended
-    path.append((path[-1][0], path[-1][1], safe))
-    return _drop_repeats(path)
+    return path
+
+
+def _finish(lo: Point, hi: tuple[float, float], top: float, step: float) -> list[Point]:
+    """The finishing pass of the centre box lo..hi: wall contours from `top` down to the
+    floor `step` apart in depth, then the floor rastered `step` apart.
+
+    Each contour starts at the (x0, y0) corner and ramps down along the y0 side to its level
+    (no plunge), so the y0 wall is cut by the ramps; the floor's first line cuts its foot."""
+    (x0, y0, z0), (x1, y1) = lo, hi
+    path: list[Point] = [(x0, y0, top)]
+    for level in _spaced(top, z0, step)[1:]:
+        path += [(x1, y0, level), (x1, y1, level), (x0, y1, level), (x0, y0, level)]
+    xs = (x0, x1)
+    for k, y in enumerate(_spaced(y0, y1, step) if y1 - y0 > 1e-12 else [y0]):
+        path += [(xs[k % 2], y, z0), (xs[1 - k % 2], y, z0)]  # zig-zag from (x0, y0)
+    return path
 
 
 def _drop_repeats(path: list[Point]) -> tuple[Point, ...]:

@@ -47,7 +47,9 @@ class MillSettings:
     feed_margin               constant feed = feed_margin * max_force_n / hardest_bone
     spindle_rpm, spinup_s     cutter speed and the hold that brings it up to speed
     burr_radius_m             radius of the ball burr (the cut path's offset)
-    layer_depth_m, stepover_m, clearance_m   the cut path (firmware.cutpath)
+    layer_depth_m, stepover_m, clearance_m   the roughing layers (firmware.cutpath)
+    finish_allowance_m        stock the roughing leaves on walls and floor (0: no finishing)
+    finish_stepover_m         depth between wall contours and step-over of the floor finish
     cavity_size_m             the `mill` scenario's cavity (x, y, depth below the bone top)
     """
 
@@ -64,6 +66,8 @@ class MillSettings:
     layer_depth_m: float = 0.002
     stepover_m: float = 0.002
     clearance_m: float = 0.004
+    finish_allowance_m: float = 0.001
+    finish_stepover_m: float = 0.001
     cavity_size_m: tuple[float, float, float] = (0.020, 0.014, 0.010)
 
     def __post_init__(self) -> None:
@@ -75,8 +79,10 @@ class MillSettings:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
         if not 0.0 < self.feed_margin <= 1.0:
             raise ValueError(f"feed_margin: must be in (0, 1], got {self.feed_margin}")
-        if self.spinup_s < 0.0 or self.clearance_m < 0.0:
-            raise ValueError("spinup_s and clearance_m: must be >= 0")
+        if self.spinup_s < 0.0 or self.clearance_m < 0.0 or self.finish_allowance_m < 0.0:
+            raise ValueError("spinup_s, clearance_m and finish_allowance_m: must be >= 0")
+        if not 0.0 < self.finish_stepover_m <= 2.0 * self.burr_radius_m:
+            raise ValueError("finish_stepover_m: must be > 0 and not exceed the burr diameter")
         if self.stepover_m > 2.0 * self.burr_radius_m:
             raise ValueError("stepover_m: must not exceed the burr diameter")
         if any(not s > 0.0 for s in self.cavity_size_m):
@@ -98,6 +104,12 @@ class MillCavity(Command):
     ct_pose: CtPose = CtPose()
     settings: MillSettings = MillSettings()
     yaw_rad: float = 0.0
+
+
+def path_of(cavity: Cavity, s: MillSettings) -> tuple[tuple[float, float, float], ...]:
+    """The cut path (CT frame) of `cavity` with the settings' burr, layers and finishing."""
+    return cut_path(cavity, s.burr_radius_m, s.layer_depth_m, s.stepover_m, s.clearance_m,
+                    s.finish_allowance_m, s.finish_stepover_m)
 
 
 def plan_gains(s: MillSettings, period_s: float) -> WarpGains:
@@ -123,8 +135,7 @@ class MillVerb(Verb):
             self.reason = "the cavity's entry axis (CT z) must be vertical in the base frame"
             return False
         try:
-            pts = cut_path(c.cavity, s.burr_radius_m, s.layer_depth_m, s.stepover_m,
-                           s.clearance_m)
+            pts = path_of(c.cavity, s)
         except ValueError as e:
             self.reason = str(e)
             return False
@@ -132,7 +143,7 @@ class MillVerb(Verb):
         q = ctx.q_cmd
         for pose in self.poses:
             try:
-                q = kin.ik(pose, ctx.cfg.kin, q)
+                q = kin.ik(pose, ctx.kin, q)
             except kin.IkError as e:
                 self.reason = f"unreachable: {e}"
                 return False
@@ -147,7 +158,7 @@ class MillVerb(Verb):
         self.segment = -1
         self.tau_s = 0.0
         self.traj: Trajectory | None = None
-        self.from_pose = kin.fk(ctx.q_cmd, ctx.cfg.kin)
+        self.from_pose = kin.fk(ctx.q_cmd, ctx.kin)
         ctx.hal.report("mill_plan", waypoints=len(self.poses), v_m_s=self.gains.v_m_s,
                        a_m_s2=self.gains.a_m_s2, r_per_n=self.gains.r_per_n,
                        q_n_per_s=self.gains.q_n_per_s, fcv=s.fcv)
@@ -184,11 +195,11 @@ class MillVerb(Verb):
         while self.traj is not None and self.tau_s >= self.traj.duration_s:
             self.tau_s -= self.traj.duration_s
             if not self._next_segment():
-                ctx.q_next = kin.ik(self.traj.goal, ctx.cfg.kin, ctx.q_cmd)
+                ctx.q_next = kin.ik(self.traj.goal, ctx.kin, ctx.q_cmd)
                 ctx.spindle_rpm = 0.0
                 return True
         try:
-            ctx.q_next = kin.ik(self.traj.at(self.tau_s), ctx.cfg.kin, ctx.q_cmd)
+            ctx.q_next = kin.ik(self.traj.at(self.tau_s), ctx.kin, ctx.q_cmd)
         except kin.IkError as e:
             ctx.spindle_rpm = 0.0
             return self.fail(f"unreachable: {e}")

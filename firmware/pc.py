@@ -23,7 +23,10 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
-from firmware import milling  # noqa: F401  (registers the `mill` verb)
+from firmware import (
+    milling,  # noqa: F401  (registers the `mill` verb)
+    toolchange,  # noqa: F401  (registers the `change_tool` verb)
+)
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
 from firmware.verbs import VERBS, Verb
@@ -60,6 +63,7 @@ class PcConfig:
     max_commands_per_tick: int = 4
     path_check_points: int = 64
     control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
+    tool_name: str = "ball_probe"  # the tool mounted at boot (kin.tool_offset_m is its nominal)
 
 
 class PcFirmware:
@@ -69,6 +73,11 @@ class PcFirmware:
         self.cfg = cfg
         self.hal = hal
         self.dt_s = cfg.period_ns * 1e-9
+        # Run-time configuration that survives a reset (the PC's disk): the kinematics that
+        # a tool change (and calibration) replace, and the tool the PC believes mounted.
+        self.kin: kin.KinematicParams = cfg.kin
+        self.tool_name = cfg.tool_name
+        self.tool_nominal_m: tuple[float, ...] = tuple(cfg.kin.tool_offset_m)
         self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset)
         self.master = NmtMaster(hal, tuple(cfg.acc_nodes) + (cfg.sp_node,),
                                 cfg.boot_timeout_ns, cfg.consumer_timeout_ns)
@@ -406,7 +415,7 @@ class PcFirmware:
         if len(seen) < len(self.cfg.acc_nodes):
             return  # no commanded pose to show until every axis has been measured
         try:
-            pose = kin.fk(q, self.cfg.kin)
+            pose = kin.fk(q, self.kin)
         except (ValueError, OverflowError):
             return
         for name, v in zip(("cmd_x", "cmd_y", "cmd_z", "cmd_yaw", "cmd_pitch"), pose,

@@ -32,6 +32,9 @@ class VerbContext(Protocol):
     servo_on: bool
     spindle_rpm: float
     force_n: tuple[float, ...]  # force / torque block read from the DPM this tick (N, N m)
+    kin: Any  # kinematics.KinematicParams the PC uses now (tool change / calibration replace it)
+    tool_name: str  # the tool the PC believes mounted
+    tool_nominal_m: tuple[float, ...]  # that tool's nominal offset (flange frame, from W)
 
     def power_ok(self) -> bool: ...
     def all_enabled(self) -> bool: ...
@@ -257,10 +260,10 @@ class MoveLinearVerb(_TrajectoryVerb):
         if not 0.0 < v <= ctx.cfg.lin_v_max_m_s:
             self.reason = f"speed must be in (0, {ctx.cfg.lin_v_max_m_s}] m/s"
             return None
-        start = kin.fk(ctx.q_cmd, ctx.cfg.kin)
+        start = kin.fk(ctx.q_cmd, ctx.kin)
         return plan_line(start, self.command.pose, v, ctx.cfg.lin_a_max_m_s2,
                          ctx.cfg.ang_v_max_rad_s, ctx.cfg.ang_a_max_rad_s2)
 
     def joints_at(self, ctx: VerbContext, t_s: float, q_ref: tuple[float, ...]
                   ) -> tuple[float, ...]:
-        return kin.ik(self.traj.at(t_s), ctx.cfg.kin, q_ref)
+        return kin.ik(self.traj.at(t_s), ctx.kin, q_ref)

@@ -81,7 +81,23 @@ def cavity_errors(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np
         inside = np.all((pts >= lo) & (pts <= hi), axis=1)
         if inside.any():
             over = max(over, float(cavity_sdf(cavity, pose, pts[inside]).max()))
-    # Planned cavity inside the bone, sampled on a grid in the CT frame.
+    pts, s, d = deviation_samples(swept, cavity, pose, lo, hi)
+    uncut = (d > 0.0) & (s < 0.0)
+    under = float((-s[uncut]).max()) if uncut.any() else 0.0
+    surface = np.abs(s) <= 0.5 * GRID_M
+    dev = d[surface] - s[surface]     # where the cut surface lies along the normal
+    rms = float(np.sqrt(np.mean(dev * dev))) if surface.any() else float("nan")
+    return CavityErrors(max(over, 0.0) * 1e3, under * 1e3, rms * 1e3, len(swept))
+
+
+def deviation_samples(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np.ndarray,
+                      bone_hi_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grid samples (GRID_M) of the planned cavity inside the bone, base frame (n, 3), their
+    signed distance s from the planned surface and d from the swept volume (m, > 0 where no
+    removal sphere reached).  On the surface (|s| <= GRID_M / 2) the cut surface lies d - s
+    along the normal: positive where bone is left."""
+    swept = np.asarray(swept, dtype=float).reshape(-1, 4)
+    lo, hi = np.asarray(bone_lo_m, float), np.asarray(bone_hi_m, float)
     c_lo, c_hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
     axes = [np.arange(c_lo[a] + 0.5 * GRID_M, c_hi[a], GRID_M) for a in range(3)]
     g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -91,15 +107,8 @@ def cavity_errors(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np
     s = cavity_sdf(cavity, pose, pts)
     keep = s <= 0.5 * GRID_M
     pts, s = pts[keep], s[keep]
-    tree = cKDTree(swept[:, :3])
-    dist, idx = tree.query(pts)
-    d = dist - swept[idx, 3]          # > 0: no removal sphere reached the point
-    uncut = (d > 0.0) & (s < 0.0)
-    under = float((-s[uncut]).max()) if uncut.any() else 0.0
-    surface = np.abs(s) <= 0.5 * GRID_M
-    dev = d[surface] - s[surface]     # where the cut surface lies along the normal
-    rms = float(np.sqrt(np.mean(dev * dev))) if surface.any() else float("nan")
-    return CavityErrors(max(over, 0.0) * 1e3, under * 1e3, rms * 1e3, len(swept))
+    dist, idx = cKDTree(swept[:, :3]).query(pts)
+    return pts, s, dist - swept[idx, 3]
 
 
 def path_progress(tip: np.ndarray, path: np.ndarray) -> np.ndarray:

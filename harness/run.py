@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import simpy
+
 from emulator.clock import NS_PER_S, ns
 from emulator.config import SystemConfig
 from emulator.system import System, build_system
@@ -84,9 +86,11 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
 
 
 def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str, ...] = (),
-            plot: bool = False) -> RunResult:
+            plot: bool = False, progress: bool = False) -> RunResult:
     """Run `spec`; with `out_dir`, write the run's files there: always `trace.log`
-    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap")."""
+    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap").  With
+    `progress`, a progress bar of simulated time and the scenario phase on stderr (a terminal
+    only)."""
     scenario, cfg = configure(spec)
     files: dict[str, str] = {}
     writers = []
@@ -112,7 +116,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         op = Operator(system)
         proc = system.env.process(scenario.script(op))
         try:
-            system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
+            _run(system, proc | system.env.timeout(ns(spec.max_sim_s)), progress)
         except ScenarioTimeout as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
@@ -155,6 +159,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                 from harness.plots import plot_run
 
                 files.update(plot_run(system, out_dir))
+                files.update(scenario.plots(system, out_dir))
     result = RunResult(spec, outcome, sim_s, wall, events, metrics, error, files)
     if out_dir is not None:
         summary = result.summary()
@@ -162,6 +167,31 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
             summary["traceback"] = error_tb
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
     return result
+
+
+PROGRESS_STEP_NS = 500_000_000  # progress bar refresh: every 0.5 s of simulated time
+
+
+def _run(system: System, until: simpy.Event, progress: bool) -> None:
+    """`env.run(until)`, with `progress` in steps of simulated time that update a progress
+    bar.  Stopping after a step's timeout and going on processes the other events in the same
+    order, and the run ends when `until` does, so the trace is the same as without the bar."""
+    env = system.env
+    if not progress:
+        env.run(until=until)
+        return
+    from tqdm import tqdm
+
+    with tqdm(unit=" sim s", bar_format="{desc} {n:.1f}{unit} [{elapsed}, {rate_fmt}]",
+              disable=None, leave=False) as bar:
+        while not until.processed:
+            t0 = env.now
+            env.run(until=until | env.timeout(PROGRESS_STEP_NS))
+            phases = [e for e in system.events.events[-200:] if e.kind == "phase"]
+            if phases:
+                bar.set_description_str(f"phase {phases[-1].details.get('name', '')}",
+                                        refresh=False)
+            bar.update((env.now - t0) / NS_PER_S)
 
 
 def _json(o: Any) -> Any:

@@ -11,7 +11,7 @@ from fakehal import FakeBoardHal
 
 from firmware import kinematics as kin
 from firmware.cutpath import Cavity, CtPose, cut_path
-from firmware.milling import MillCavity, MillSettings, MillVerb, plan_gains
+from firmware.milling import MillCavity, MillSettings, MillVerb, path_of, plan_gains
 from firmware.pc import PcConfig
 
 R = 0.003
@@ -51,6 +51,29 @@ def test_path_sweeps_the_cavity_and_nothing_more(layer, stepover):
     assert path[0][2] == path[-1][2] == pytest.approx(CAV.hi_m[2] + 0.004)
 
 
+@pytest.mark.parametrize("allowance,finish", [(0.001, 0.001), (0.0005, 0.0015)])
+def test_roughing_leaves_the_allowance_and_the_finish_takes_it_off(allowance, finish):
+    """Roughing keeps the burr `allowance` inside the walls and floor; every waypoint before
+    the finishing pass's first wall contact does; the whole path stays in the cavity and
+    reaches every point deeper than the finishing scallop."""
+    path = np.array(cut_path(CAV, R, 0.002, 0.002, 0.004, allowance, finish))
+    open_top = (CAV.hi_m[0], CAV.hi_m[1], 1.0)
+    clear = box_sdf(path, CAV.lo_m, open_top, R) + R   # <= 0: the ball is inside
+    assert clear.max() <= 1e-9
+    below_top = path[:, 2] < CAV.hi_m[2] - 1e-9
+    first = int(np.flatnonzero(below_top & (clear > -0.5 * allowance))[0])
+    assert first > 10
+    assert clear[:first][below_top[:first]].max() <= -allowance + 1e-9
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(CAV.lo_m, CAV.hi_m, (6000, 3))
+    cusp = R - math.sqrt(R * R - (finish / 2) ** 2)
+    deep = pts[box_sdf(pts, CAV.lo_m, CAV.hi_m, R) < -(cusp + 1e-6)]
+    assert polyline_distance(deep, path).max() <= R
+    # Without finishing the same layers leave a scallop of the roughing step-over, deeper.
+    rough = np.array(cut_path(CAV, R, 0.002, 0.002, 0.004))
+    assert polyline_distance(deep, rough).max() > R + 0.5 * cusp
+
+
 def test_path_needs_the_burr_radius_corners():
     with pytest.raises(ValueError, match="corner_radius_m"):
         cut_path(replace(CAV, corner_radius_m=0.004), R, 0.002, 0.002, 0.004)
@@ -76,6 +99,7 @@ class Ctx:
 
     def __init__(self, q0) -> None:
         self.cfg = PC_CFG
+        self.kin = PC_CFG.kin
         self.hal = FakeBoardHal()
         self.dt_s = 0.0182
         self.q_cmd = self.q_next = tuple(q0)
@@ -85,7 +109,7 @@ class Ctx:
 
 def start_pose() -> tuple[tuple[float, ...], CtPose]:
     pose = CtPose(translation_m=(0.55, -0.005, 0.09))
-    first = pose.apply(cut_path(CAV, R, 0.002, 0.002, 0.004)[0])
+    first = pose.apply(path_of(CAV, MillSettings())[0])
     return (*first, math.pi / 2, 0.0), pose
 
 
@@ -103,7 +127,7 @@ def run(settings: MillSettings, force=lambda ctx: 0.0, ticks=20000):
         ctx.q_next = ctx.q_cmd
         done = verb.step(ctx)
         ctx.q_cmd = ctx.q_next
-        log.append((kin.fk(ctx.q_cmd, ctx.cfg.kin)[:3], ctx.spindle_rpm))
+        log.append((kin.fk(ctx.q_cmd, ctx.kin)[:3], ctx.spindle_rpm))
         if done:
             return verb, ctx, log
     raise AssertionError("the verb did not finish")
@@ -135,7 +159,7 @@ def test_set_points_follow_the_path_forward_within_the_acceleration_limit(fcv):
     speed = {"v": 0.0, "last": None}
 
     def bone(ctx):
-        p = np.array(kin.fk(ctx.q_cmd, ctx.cfg.kin)[:3])
+        p = np.array(kin.fk(ctx.q_cmd, ctx.kin)[:3])
         if speed["last"] is not None:
             speed["v"] = float(np.linalg.norm(p - speed["last"])) / ctx.dt_s
         speed["last"] = p
@@ -144,7 +168,7 @@ def test_set_points_follow_the_path_forward_within_the_acceleration_limit(fcv):
 
     verb, ctx, log = run(s, bone)
     p = np.array([q for q, _ in log])
-    path = np.array([pose.apply(c) for c in cut_path(CAV, R, 0.002, 0.002, 0.004)])
+    path = np.array([pose.apply(c) for c in path_of(CAV, s)])
     assert polyline_distance(p, path).max() < 1e-6
     # Progress along the path: the first segment, from the current one on, the set-point
     # lies on.
@@ -201,7 +225,7 @@ def test_pause_while_milling_stops_the_spindle_on_the_wire():
     for _ in range(10):
         w.tick()
     x, y, z = kin.fk(tuple(w.q_actual), cfg.kin)[:3]
-    first = cut_path(CAV, R, 0.002, 0.002, 0.004)[0]
+    first = path_of(CAV, MillSettings())[0]
     pose = CtPose(translation_m=(x - first[0], y - first[1], z - first[2]))
     w.pc_hal.pendant.append(MillCavity(CAV, pose, MillSettings(spinup_s=0.2), 0.0))
     sp_codec = cm.message("ACC3_SETPOINT").codec

@@ -75,13 +75,19 @@ def main(args: argparse.Namespace) -> int:
     spec = RunSpec(name, seed, tuple(overrides), tuple(args.fault), max_sim)
     out = args.out or Path("runs") / f"{name}-{seed}"
     extra = () if args.trace_format == "log" else (args.trace_format,)
-    result = execute(spec, out, trace_formats=extra, plot=args.plot)
+    result = execute(spec, out, trace_formats=extra, plot=args.plot, progress=True)
     rtf = result.sim_time_s / result.wall_time_s if result.wall_time_s else float("nan")
     print(f"{name} seed {seed}: {result.outcome}  sim {result.sim_time_s:.3f} s  "
           f"wall {result.wall_time_s:.2f} s  ({rtf:.1f}x real time)")
     for key, value in result.metrics.items():
         if isinstance(value, (int, float)):
             print(f"  {key}: {value:.4g}")
+    from harness.scenarios import get as get_scenario
+
+    lines = getattr(get_scenario(name)(), "summary_lines", None)
+    if lines is not None:
+        for line in lines(result.metrics):
+            print(line)
     print(f"  results in {out}/ ({', '.join(result.files.values())}, summary.json)")
     if result.error:
         print(f"  error: {result.error}", file=sys.stderr)

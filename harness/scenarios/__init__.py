@@ -10,7 +10,7 @@ from harness.errors import UsageError
 from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
-_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill")
+_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill", "harness.scenarios.full")
 _loaded = False
 
 

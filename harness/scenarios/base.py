@@ -9,6 +9,7 @@ import simpy
 
 from emulator.clock import ns
 from emulator.probes import Event
+from firmware.toolchange import ChangeTool
 
 
 class ScenarioTimeout(Exception):
@@ -50,6 +51,14 @@ class Operator:
         self.system.events.add(self.env.now, "operator.stop", "button", {})
         self.system.relay.press_stop()
 
+    def change_tool(self, name: str) -> None:
+        """Take the tool off the flange, mount tool `name` (plant) and select it on the pendant
+        (`ChangeTool` with the catalogue's nominal offset: the PC keeps its calibration)."""
+        spec = self.system.cfg.plant.tool(name)
+        self.system.events.add(self.env.now, "operator", "tool_mounted", {"tool": name})
+        self.system.plant.select_tool(name)
+        self.command(ChangeTool(name, tuple(float(v) for v in spec.offset_m)))
+
     def command(self, cmd: Any) -> None:
         """Type a command on the pendant; the PC picks it up at its next real-time tick."""
         self.system.events.add(self.env.now, "operator", "command",
@@ -85,6 +94,10 @@ class Scenario:
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
         """The SimPy process that drives the run; returning ends the run."""
         raise NotImplementedError
+
+    def plots(self, system: Any, out_dir: Any) -> dict[str, str]:
+        """The scenario's own figures for `run --plot` ({figure: file name})."""
+        return {}
 
     def metrics(self, system: Any) -> dict[str, Any]:
         """Scenario metrics from the plant's ground truth and the recorded probes."""

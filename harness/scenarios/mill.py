@@ -20,8 +20,8 @@ import numpy as np
 import simpy
 
 from firmware.commands import MoveLinear, ServoOff, ServoOn
-from firmware.cutpath import Cavity, CtPose, cut_path
-from firmware.milling import MillCavity, MillSettings
+from firmware.cutpath import Cavity, CtPose
+from firmware.milling import MillCavity, MillSettings, path_of
 from harness.milling_metrics import cavity_errors, path_progress, reversal_zone, windowed_rates
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
@@ -52,7 +52,7 @@ def plan(cfg: Any) -> tuple[Cavity, CtPose, MillSettings]:
 def base_path(cfg: Any) -> np.ndarray:
     """The cut path's burr-centre waypoints in the base frame (n, 3)."""
     cavity, pose, s = plan(cfg)
-    pts = cut_path(cavity, s.burr_radius_m, s.layer_depth_m, s.stepover_m, s.clearance_m)
+    pts = path_of(cavity, s)
     return np.array([pose.apply(p) for p in pts], dtype=float)
 
 
@@ -97,6 +97,12 @@ class MillScenario(Scenario):
         op.press_stop_button()
         yield from op.wait_event("relay_open", timeout_s=1.0)
         yield op.wait(0.2)
+
+    def plots(self, system: Any, out_dir: Any) -> dict[str, str]:
+        from harness.mill_plots import plot_mill
+
+        cavity, pose, _ = plan(system.cfg)
+        return plot_mill(system, out_dir, cavity, pose, base_path(system.cfg))
 
     def metrics(self, system: Any) -> dict[str, Any]:
         return mill_metrics(system)
