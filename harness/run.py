@@ -116,7 +116,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         op = Operator(system)
         proc = system.env.process(scenario.script(op))
         try:
-            _run(system, proc | system.env.timeout(ns(spec.max_sim_s)), progress)
+            _run(system, [proc, system.env.timeout(ns(spec.max_sim_s))], progress)
         except ScenarioTimeout as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
@@ -172,21 +172,23 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
 PROGRESS_STEP_NS = 500_000_000  # progress bar refresh: every 0.5 s of simulated time
 
 
-def _run(system: System, until: simpy.Event, progress: bool) -> None:
-    """`env.run(until)`, with `progress` in steps of simulated time that update a progress
-    bar.  Stopping after a step's timeout and going on processes the other events in the same
-    order, and the run ends when `until` does, so the trace is the same as without the bar."""
+def _run(system: System, ends: list[simpy.Event], progress: bool) -> None:
+    """Run until the first of `ends`; with `progress`, in steps of simulated time that update
+    a progress bar.  Stopping after a step's timeout and going on processes the other events
+    in the same order, and the run ends when one of `ends` does, so the trace is the same as
+    without the bar.  (The stop condition is built from `ends` each step: SimPy flattens a
+    condition of conditions, so a nested one would never count as processed.)"""
     env = system.env
     if not progress:
-        env.run(until=until)
+        env.run(until=env.any_of(ends))
         return
     from tqdm import tqdm
 
     with tqdm(unit=" sim s", bar_format="{desc} {n:.1f}{unit} [{elapsed}, {rate_fmt}]",
               disable=None, leave=False) as bar:
-        while not until.processed:
+        while not any(e.processed for e in ends):
             t0 = env.now
-            env.run(until=until | env.timeout(PROGRESS_STEP_NS))
+            env.run(until=env.any_of([*ends, env.timeout(PROGRESS_STEP_NS)]))
             phases = [e for e in system.events.events[-200:] if e.kind == "phase"]
             if phases:
                 bar.set_description_str(f"phase {phases[-1].details.get('name', '')}",

@@ -174,3 +174,16 @@ def test_bad_input_one_line_exit_2(log, tmp_path, capsys):
         assert cap.err.count("\n") == 1 and "Traceback" not in cap.err, (argv, cap.err)
         assert cap.err.startswith("robodoc-emu trace: error: ") and needle in cap.err, \
             (argv, cap.err)
+
+
+def test_progress_bar_steps_leave_the_trace_unchanged(tmp_path):
+    """The CLI's progress loop stops SimPy every 0.5 s of simulated time: same trace bytes and
+    the same end time as one uninterrupted run."""
+    from harness.run import RunSpec, execute
+
+    spec = RunSpec("move", seed=1, max_sim_s=1.3)
+    a = execute(spec, tmp_path / "a", progress=False)
+    b = execute(spec, tmp_path / "b", progress=True)
+    assert a.sim_time_s == b.sim_time_s == pytest.approx(1.3)
+    trace = [(tmp_path / d / "trace.log").read_bytes() for d in ("a", "b")]
+    assert trace[0] == trace[1] and len(trace[0]) > 10_000
