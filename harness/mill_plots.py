@@ -12,7 +12,12 @@ matplotlib.use("Agg")  # files only, never a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from harness.milling_metrics import GRID_M, deviation_samples, path_progress  # noqa: E402
+from harness.milling_metrics import (  # noqa: E402
+    SURFACE_BAND_M,
+    deviation_samples,
+    path_progress,
+    reversal_zone,
+)
 
 
 def plot_mill(system: Any, out_dir: Path, cavity: Any, pose: Any, path: np.ndarray,
@@ -35,6 +40,9 @@ def plot_mill(system: Any, out_dir: Path, cavity: Any, pose: Any, path: np.ndarr
         s = path_progress(tip[sel], path)
         w = rate_window
         feed = (s[w:] - s[:-w]) / (t[sel][w:] - t[sel][:-w])
+        # Where the path turns back on itself progress is ambiguous (as in the metrics): gaps.
+        zone = reversal_zone(tip[sel], path)
+        feed[zone[w:] | zone[:-w]] = np.nan
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
         a1.plot(s * 1e3, force[sel], lw=0.6, label="true cutting force |F| (plant)")
         a1.axhline(cfg.mill.max_force_n, color="r", ls="--", lw=0.8, label="MaxForce")
@@ -42,7 +50,7 @@ def plot_mill(system: Any, out_dir: Path, cavity: Any, pose: Any, path: np.ndarr
         a1.legend(loc="upper right", fontsize=8)
         a2.plot(0.5 * (s[w:] + s[:-w]) * 1e3, feed * 1e3, lw=0.6)
         a2.set(xlabel="arc length along the cut path [mm]", ylabel="feed rate [mm/s]",
-               title="true feed rate along the path (20 ms differences)")
+               title="true feed rate along the path (20 ms differences; gaps: turn-backs)")
         fig.tight_layout()
         fig.savefig(out_dir / "mill_path.png", dpi=110)
         plt.close(fig)
@@ -56,7 +64,7 @@ def plot_mill(system: Any, out_dir: Path, cavity: Any, pose: Any, path: np.ndarr
 def _deviation_map(swept: np.ndarray, cavity: Any, pose: Any, lo: np.ndarray, hi: np.ndarray,
                    out_dir: Path) -> dict[str, str]:
     pts, s, d = deviation_samples(swept, cavity, pose, lo, hi)
-    on = np.abs(s) <= 0.5 * GRID_M
+    on = np.abs(s) <= SURFACE_BAND_M
     pts, dev = pts[on], (d[on] - s[on]) * 1e3  # mm, positive: bone left (undercut)
     rot = np.asarray(pose.rotation, float)
     p = (pts - np.asarray(pose.translation_m)) @ rot  # CT frame

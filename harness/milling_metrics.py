@@ -23,6 +23,9 @@ from scipy.spatial import cKDTree
 from firmware.cutpath import Cavity, CtPose
 
 GRID_M = 2.0e-4  # sampling of the planned cavity for undercut and RMS
+# Surface band |s| <= this: the grid sits GRID_M / 2 off the box faces, so planar walls and the
+# floor lie exactly on the band's edge; the margin keeps them in despite rounding.
+SURFACE_BAND_M = 0.5 * GRID_M + 1e-9
 REVERSAL_TOL_M = 3.0e-4    # reversal_zone: segments closer than this are not told apart
 
 
@@ -84,7 +87,7 @@ def cavity_errors(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np
     pts, s, d = deviation_samples(swept, cavity, pose, lo, hi)
     uncut = (d > 0.0) & (s < 0.0)
     under = float((-s[uncut]).max()) if uncut.any() else 0.0
-    surface = np.abs(s) <= 0.5 * GRID_M
+    surface = np.abs(s) <= SURFACE_BAND_M
     dev = d[surface] - s[surface]     # where the cut surface lies along the normal
     rms = float(np.sqrt(np.mean(dev * dev))) if surface.any() else float("nan")
     return CavityErrors(max(over, 0.0) * 1e3, under * 1e3, rms * 1e3, len(swept))
@@ -94,7 +97,7 @@ def deviation_samples(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m
                       bone_hi_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grid samples (GRID_M) of the planned cavity inside the bone, base frame (n, 3), their
     signed distance s from the planned surface and d from the swept volume (m, > 0 where no
-    removal sphere reached).  On the surface (|s| <= GRID_M / 2) the cut surface lies d - s
+    removal sphere reached).  On the surface (|s| <= SURFACE_BAND_M) the cut surface lies d - s
     along the normal: positive where bone is left."""
     swept = np.asarray(swept, dtype=float).reshape(-1, 4)
     lo, hi = np.asarray(bone_lo_m, float), np.asarray(bone_hi_m, float)
@@ -105,7 +108,7 @@ def deviation_samples(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m
     pts = g @ rot.T + np.asarray(pose.translation_m)
     pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
     s = cavity_sdf(cavity, pose, pts)
-    keep = s <= 0.5 * GRID_M
+    keep = s <= SURFACE_BAND_M
     pts, s = pts[keep], s[keep]
     dist, idx = cKDTree(swept[:, :3]).query(pts)
     return pts, s, dist - swept[idx, 3]
