@@ -8,13 +8,18 @@ from harness.cli import main
 from harness.run import RunSpec, execute
 
 SMALL = ("mill.cavity_size_m", "0.010,0.008,0.007")  # 3 layers, 2 passes: cortex, then core
+# The single roughing path: its passes are 2 mm apart, so progress along the path is defined
+# from the true tip (the finishing pass's contours and floor lines are 1 mm apart, within
+# twice the tracking error: path_progress cannot tell them apart).
+ROUGH_ONLY = ("mill.finish_allowance_m", "0")
 
 
 @pytest.fixture(scope="module")
 def both_feeds():
     runs = {}
     for fcv in (True, False):
-        spec = RunSpec("mill", seed=3, overrides=(SMALL, ("mill.fcv", str(fcv).lower())))
+        spec = RunSpec("mill", seed=3,
+                       overrides=(SMALL, ROUGH_ONLY, ("mill.fcv", str(fcv).lower())))
         runs[fcv] = execute(spec)
     return runs
 
