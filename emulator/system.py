@@ -109,6 +109,7 @@ def pc_firmware_config(cfg: SystemConfig) -> PcConfig:
     force = replace(cfg.pc.firmware.force, sensor_offset_m=p.geometry.sensor_offset_m,
                     probe_radius_m=p.tool("ball_probe").radius_m, gravity_mps2=p.gravity_mps2)
     return replace(cfg.pc.firmware, period_ns=cfg.pc.clock.period_ns, kin=kin, force=force,
+                   tool_name=p.initial_tool,
                    joint_limits=tuple((j.lower_limit, j.upper_limit) for j in p.joints))
 
 

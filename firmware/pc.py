@@ -67,6 +67,7 @@ class PcConfig:
     control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     force: ForceConfig = field(default_factory=ForceConfig)
+    tool_name: str = "ball_probe"  # the tool mounted at boot (kin.tool_offset_m is its nominal)
 
 
 class PcFirmware:
@@ -80,6 +81,8 @@ class PcFirmware:
         # calibration corrects, the force model that identification and tare replace, and
         # what the tactile verbs and the teach button recorded.
         self.kin: kin.KinematicParams = cfg.kin
+        self.tool_name = cfg.tool_name
+        self.tool_nominal_m: tuple[float, ...] = tuple(cfg.kin.tool_offset_m)
         self.force_model = ForceModel.from_config(cfg.force)
         self.memory = PcMemory()
         self.nmt = NmtSlave(cfg.node_id, hal, cfg.heartbeat_period_ns, self.on_reset,

@@ -41,6 +41,8 @@ class VerbContext(Protocol):
     force_model: Any  # forcemodel.ForceModel in use (identify / tare replace it)
     sp_status: int  # SP_STATUS word (dpm_map.STATUS_*), e.g. the guard bit
     memory: Any  # memory.PcMemory: taught poses and tactile results
+    tool_name: str  # the tool the PC believes mounted
+    tool_nominal_m: tuple[float, ...]  # that tool's nominal offset (flange frame, from W)
 
     def power_ok(self) -> bool: ...
     def all_enabled(self) -> bool: ...

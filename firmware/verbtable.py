@@ -9,8 +9,9 @@ from firmware import (
                       forceverbs,
                       milling,
                       tactile,
+                      toolchange,
                       verbs,
 )
 
 MODULES = (verbs, forceverbs, forcecontrol, tactile, cylinder, calibration, ballincone,
-           milling)
+           milling, toolchange)

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import simpy
+
 from emulator.clock import NS_PER_S, ns
 from emulator.config import SystemConfig
 from emulator.system import System, build_system
@@ -128,12 +130,14 @@ def check_faults(scenario: Scenario, spec: RunSpec,
 
 
 def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str, ...] = (),
-            plot: bool = False, timeseries: bool = True, live: Any = None) -> RunResult:
+            plot: bool = False, timeseries: bool = True, live: Any = None,
+            progress: bool = False) -> RunResult:
     """Run `spec`; with `out_dir`, write the run's files there: always `trace.log`
     (candump -L) and summary.json, the trace again in each of `trace_formats` (e.g. "pcap"),
     and timeseries.csv unless `timeseries` is False (campaign runs).  ``live``
     (`harness.live.LiveOptions`) paces the run, bridges it and streams candump lines; its
-    figures go to summary.json as ``live``."""
+    figures go to summary.json as ``live``.  With `progress`, a progress bar of simulated
+    time and the scenario phase on stderr (a terminal only)."""
     scenario, cfg = configure(spec)
     fault_specs = check_faults(scenario, spec)
     files: dict[str, str] = {}
@@ -172,11 +176,11 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         proc = system.env.process(scenario.script(op))
         ended = end_after_stop(system, scenario.observe_after_stop_s)
         try:
-            until = proc | system.env.timeout(ns(spec.max_sim_s)) | ended
+            timeout = system.env.timeout(ns(spec.max_sim_s))
             if session is not None:
-                session.run(until)
+                session.run(proc | timeout | ended)
             else:
-                system.env.run(until=until)
+                _run(system, [proc, timeout, ended], progress)
         except ScenarioTimeout as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
@@ -231,6 +235,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                 from harness.plots import plot_run
 
                 files.update(plot_run(system, out_dir))
+                files.update(scenario.plots(system, out_dir))
     records = tuple(r.as_json() for r in injector.records) if injector else ()
     result = RunResult(spec, outcome, sim_s, wall, events, metrics, error, files, records,
                        error_tb)
@@ -240,6 +245,33 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
             summary["live"] = session.summary()
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
     return result
+
+
+PROGRESS_STEP_NS = 500_000_000  # progress bar refresh: every 0.5 s of simulated time
+
+
+def _run(system: System, ends: list[simpy.Event], progress: bool) -> None:
+    """Run until the first of `ends`; with `progress`, in steps of simulated time that update
+    a progress bar.  Stopping after a step's timeout and going on processes the other events
+    in the same order, and the run ends when one of `ends` does, so the trace is the same as
+    without the bar.  (The stop condition is built from `ends` each step: SimPy flattens a
+    condition of conditions, so a nested one would never count as processed.)"""
+    env = system.env
+    if not progress:
+        env.run(until=env.any_of(ends))
+        return
+    from tqdm import tqdm
+
+    with tqdm(unit=" sim s", bar_format="{desc} {n:.1f}{unit} [{elapsed}, {rate_fmt}]",
+              disable=None, leave=False) as bar:
+        while not any(e.processed for e in ends):
+            t0 = env.now
+            env.run(until=env.any_of([*ends, env.timeout(PROGRESS_STEP_NS)]))
+            phases = [e for e in system.events.events[-200:] if e.kind == "phase"]
+            if phases:
+                bar.set_description_str(f"phase {phases[-1].details.get('name', '')}",
+                                        refresh=False)
+            bar.update((env.now - t0) / NS_PER_S)
 
 
 def _json(o: Any) -> Any:

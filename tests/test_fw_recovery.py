@@ -220,7 +220,8 @@ def test_a_paused_mill_resumes_with_kind_1_and_finishes_its_path() -> None:
     x, y, z = kin.fk(tuple(w.q_actual), cfg.kin)[:3]
     pts = cut_path(CAV, R, 0.002, 0.002, 0.004)
     pose = CtPose(translation_m=(x - pts[0][0], y - pts[0][1], z - pts[0][2]))
-    w.pc_hal.pendant.append(MillCavity(CAV, pose, MillSettings(spinup_s=0.2), 0.0))
+    roughing_only = MillSettings(spinup_s=0.2, finish_allowance_m=0.0)  # the path above
+    w.pc_hal.pendant.append(MillCavity(CAV, pose, roughing_only, 0.0))
     for _ in range(60):
         w.tick()
     assert w.pc.verb is not None and w.pc.verb.name == "mill"

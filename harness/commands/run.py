@@ -80,7 +80,8 @@ def main(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{name}-{seed}"
     extra = () if args.trace_format == "log" else (args.trace_format,)
     live = live_options(args)
-    result = execute(spec, out, trace_formats=extra, plot=args.plot, live=live)
+    result = execute(spec, out, trace_formats=extra, plot=args.plot, live=live,
+                     progress=True)
     # With the trace streamed to stdout, the report goes to stderr.
     streaming = live is not None and live.candump == "-"
     with contextlib.redirect_stdout(sys.stderr) if streaming else contextlib.nullcontext():
@@ -94,6 +95,12 @@ def _report(result, name: str, seed: int, out: Path) -> int:
     for key, value in result.metrics.items():
         if isinstance(value, (int, float)):
             print(f"  {key}: {value:.4g}")
+    from harness.scenarios import get as get_scenario
+
+    lines = getattr(get_scenario(name)(), "summary_lines", None)
+    if lines is not None:
+        for line in lines(result.metrics):
+            print(line)
     print(f"  results in {out}/ ({', '.join(result.files.values())}, summary.json)")
     if result.error:
         print(f"  error: {result.error}", file=sys.stderr)

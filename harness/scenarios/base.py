@@ -10,6 +10,7 @@ import simpy
 
 from emulator.clock import ns
 from emulator.probes import Event
+from firmware.toolchange import ChangeTool
 
 
 class ScenarioTimeout(Exception):
@@ -60,6 +61,14 @@ class Operator:
         """Take an object out of the work cell by its name (the surgeon moves a retractor)."""
         self.system.events.add(self.env.now, "operator", "remove", {"name": name})
         self.system.plant_clock.sync().remove_primitive(name)
+
+    def change_tool(self, name: str) -> None:
+        """Take the tool off the flange, mount tool `name` (plant) and select it on the pendant
+        (`ChangeTool` with the catalogue's nominal offset: the PC keeps its calibration)."""
+        spec = self.system.cfg.plant.tool(name)
+        self.system.events.add(self.env.now, "operator", "tool_mounted", {"tool": name})
+        self.system.plant.select_tool(name)
+        self.command(ChangeTool(name, tuple(float(v) for v in spec.offset_m)))
 
     def command(self, cmd: Any) -> None:
         """Type a command on the pendant; the PC picks it up at its next real-time tick."""
@@ -171,6 +180,10 @@ class Scenario:
 
     def write_files(self, system: Any, out_dir: Any) -> dict[str, str]:
         """Extra files of the run (name -> file name in out_dir); none by default."""
+        return {}
+
+    def plots(self, system: Any, out_dir: Any) -> dict[str, str]:
+        """The scenario's own figures for `run --plot` ({figure: file name})."""
         return {}
 
     def metrics(self, system: Any) -> dict[str, Any]:
