@@ -3,15 +3,21 @@
 `--set KEY=VALUE` addresses this tree (`bus.bitrate`, `pc.rt.latency_std_ns`,
 `acc.0.clock.ppm`, `sp.adc.bits`, `plant.joints.2.stiffness`, `servo.z.bandwidth_hz` ...).
 
+Every section checks its own fields in `__post_init__` (ValueError starting with the field's
+name; `harness.config` puts the section's dotted path in front), so no tree with a bad value
+can be built.
+
 The firmware's nominal robot numbers (kinematics, encoder resolutions, torque per volt,
-inertias, limits, force-sensor gains) are not in this tree: the assembly derives them from the
-plant's nominal configuration (`plant`, the robot as built to drawing), because that is where
-the drawing's numbers live.  The true plant differs from them only by `plant.errors`.
+inertias, limits, force-sensor gains) are derived from the plant's nominal configuration
+(`plant`, the robot as built to drawing), because that is where the drawing's numbers live;
+the true plant differs from them only by `plant.errors`.  Those that appear in the firmware
+sections of this tree are listed in `SystemConfig.UNSETTABLE` and cannot be set.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 from emulator.boards.acc import AccBoardConfig
 from emulator.boards.base import ClockConfig
@@ -20,6 +26,8 @@ from emulator.boards.safety import AdcConfig
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
+from firmware import canmatrix as cm
+from firmware.kinematics import KinematicParams
 from firmware.pc import PcConfig
 from firmware.safety import SafetyConfig
 from plant.config import PlantConfig
@@ -34,6 +42,15 @@ class BusConfig:
     tx_queue_len: int = 32
     name: str = "can0"
 
+    def __post_init__(self) -> None:
+        if self.bitrate <= 0 or 1_000_000_000 % self.bitrate:
+            raise ValueError(f"bitrate: {self.bitrate} does not give a whole number "
+                             "of nanoseconds per bit (125000..1000000 do)")
+        if not 10_000 <= self.bitrate <= 1_000_000:
+            raise ValueError("bitrate: must be 10 kbit/s .. 1 Mbit/s (classic CAN)")
+        if self.tx_queue_len < 1:
+            raise ValueError(f"tx_queue_len: must be at least 1, got {self.tx_queue_len}")
+
 
 @dataclass(frozen=True)
 class PcSection:
@@ -43,6 +60,11 @@ class PcSection:
         period_ns=18_200_000, ppm=30.0, phase_ns=0, boot_ns=2_000_000))
     rt: RtTimerConfig = field(default_factory=RtTimerConfig)
     firmware: PcConfig = field(default_factory=PcConfig)
+
+    def __post_init__(self) -> None:
+        if self.rt.compute_ns >= self.clock.period_ns:
+            raise ValueError("rt.compute_ns: must be shorter than the RT period clock.period_ns "
+                             "(a longer loop is an overrun fault, not a configuration)")
 
 
 @dataclass(frozen=True)
@@ -71,6 +93,11 @@ class SpSection:
     adc: AdcConfig = field(default_factory=AdcConfig)
     firmware: SafetyConfig = field(default_factory=SafetyConfig)
 
+    def __post_init__(self) -> None:
+        if self.adc.conversion_ns >= self.clock.period_ns:
+            raise ValueError("adc.conversion_ns: must be shorter than the A/D period "
+                             "clock.period_ns")
+
 
 @dataclass(frozen=True)
 class AxisTuning:
@@ -80,6 +107,11 @@ class AxisTuning:
     damping: float = 1.0
     ferr_limit: float = 0.02  # rad or m
     v_max: float = 1.5  # rad/s or m/s
+
+    def __post_init__(self) -> None:
+        for name in ("bandwidth_hz", "damping", "ferr_limit", "v_max"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -102,6 +134,10 @@ class ProbeConfig:
 
     truth_every_ticks: int = 4  # plant ground truth, every N servo ticks of ACC1 (250 Hz)
 
+    def __post_init__(self) -> None:
+        if self.truth_every_ticks < 1:
+            raise ValueError(f"truth_every_ticks: must be >= 1, got {self.truth_every_ticks}")
+
 
 @dataclass(frozen=True)
 class SystemConfig:
@@ -117,56 +153,46 @@ class SystemConfig:
     probes: ProbeConfig = field(default_factory=ProbeConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
 
-    def validate(self) -> None:
-        """Cross-field checks; ValueError naming the key."""
-        if self.bus.bitrate <= 0 or 1_000_000_000 % self.bus.bitrate:
-            raise ValueError(f"bus.bitrate: {self.bus.bitrate} does not give a whole number "
-                             "of nanoseconds per bit (125000..1000000 do)")
-        if not 10_000 <= self.bus.bitrate <= 1_000_000:
-            raise ValueError("bus.bitrate: must be 10 kbit/s .. 1 Mbit/s (classic CAN)")
-        for name, clk in [("pc.clock", self.pc.clock), ("sp.clock", self.sp.clock)] + [
-                (f"acc.{i}.clock", a.clock) for i, a in enumerate(self.acc)]:
-            if clk.period_ns <= 0:
-                raise ValueError(f"{name}.period_ns: must be positive")
-            if not -1000.0 <= clk.ppm <= 1000.0:
-                raise ValueError(f"{name}.ppm: {clk.ppm} is not a crystal's error (|ppm| <= 1000)")
-            if clk.phase_ns < 0 or clk.boot_ns < 0:
-                raise ValueError(f"{name}: phase_ns and boot_ns must be >= 0")
-        if self.sp.adc.bits not in range(8, 25):
-            raise ValueError("sp.adc.bits: 8..24")
-        nonneg = {
-            "pc.rt.latency_min_ns": self.pc.rt.latency_min_ns,
-            "pc.rt.latency_std_ns": self.pc.rt.latency_std_ns,
-            "pc.rt.compute_ns": self.pc.rt.compute_ns,
-            "sp.adc.conversion_ns": self.sp.adc.conversion_ns,
-            "relay.close_delay_ns": self.relay.close_delay_ns,
-            "relay.open_delay_ns": self.relay.open_delay_ns,
-            "dpm.sp_access_ns": self.dpm.sp_access_ns,
-            "dpm.pc_access_ns": self.dpm.pc_access_ns,
-        }
-        for key, value in nonneg.items():
-            if value < 0:
-                raise ValueError(f"{key}: must be >= 0, got {value}")
-        if self.pc.rt.compute_ns >= self.pc.clock.period_ns:
-            raise ValueError("pc.rt.compute_ns: must be shorter than the RT period "
-                             "(a longer loop is an overrun fault, not a configuration)")
-        if not self.sp.adc.range_v > 0:
-            raise ValueError(f"sp.adc.range_v: must be > 0, got {self.sp.adc.range_v}")
-        if self.sp.adc.conversion_ns >= self.sp.clock.period_ns:
-            raise ValueError("sp.adc.conversion_ns: must be shorter than the A/D period")
-        for i, a in enumerate(self.acc):
-            if a.hw.dac_bits not in range(8, 25) or not a.hw.dac_volts > 0:
-                raise ValueError(f"acc.{i}.hw: dac_bits 8..24 and dac_volts > 0")
-        from firmware.dpm_map import MAP, N_SEMAPHORES
+    # Keys of the tree that cannot be set, and why; harness.config refuses them with the reason.
+    # The firmware's nominal robot model is the robot as built to drawing (`plant`; a true
+    # robot that differs from it is `plant.errors`), its converter and timer settings are the
+    # hardware's, its node IDs are the CAN matrix's.  The tree always holds the values the
+    # firmware uses (derived in __post_init__), so a summary shows what ran.
+    UNSETTABLE: ClassVar[dict[str, str]] = {
+        "pc.firmware.period_ns": "derived from pc.clock.period_ns (the RT timer); set that",
+        "pc.firmware.kin.l1_m": "derived from plant.geometry.l1_m; a true link that differs "
+                                "from the firmware's model is plant.errors.l1_m",
+        "pc.firmware.kin.l2_m": "derived from plant.geometry.l2_m; a true link that differs "
+                                "from the firmware's model is plant.errors.l2_m",
+        "pc.firmware.kin.tool_offset_m": "derived from the offset of plant.initial_tool; a true "
+                                         "offset that differs is plant.errors.tool_offset_m",
+        "pc.firmware.joint_limits": "derived from plant.joints.N.lower_limit and upper_limit",
+        "pc.firmware.node_id": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "pc.firmware.acc_nodes": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "pc.firmware.sp_node": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "sp.firmware.node_id": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "sp.firmware.ad_bits": "derived from sp.adc.bits (the converter); set that",
+        "sp.firmware.ad_range_v": "derived from sp.adc.range_v (the converter); set that",
+        "sp.firmware.force_gain": "derived from plant.sensor.volts_per_unit (the sensor's "
+                                  "calibration sheet); sp.firmware.force_offset_v is settable",
+        "sp.firmware.redundant_counts_per_unit": "derived from plant.joints.N (the redundant "
+                                                 "encoders and gearing)",
+    }
 
-        end = max(addr + n for addr, n, *_ in MAP)
-        if self.dpm.words < end or self.dpm.semaphores < N_SEMAPHORES:
-            raise ValueError(f"dpm: the map needs words >= {end} and semaphores >= "
-                             f"{N_SEMAPHORES}")
-        if self.probes.truth_every_ticks < 1:
-            raise ValueError("probes.truth_every_ticks: must be >= 1")
-        for f in fields(self.servo):
-            t = getattr(self.servo, f.name)
-            if t.bandwidth_hz <= 0 or t.damping <= 0 or t.ferr_limit <= 0 or t.v_max <= 0:
-                raise ValueError(f"servo.{f.name}: bandwidth_hz, damping, ferr_limit, v_max > 0")
-        self.plant.validate()
+    def __post_init__(self) -> None:
+        # Each section validates itself; here only the derivation of the firmware's hardware
+        # and nominal-model numbers (see UNSETTABLE), recomputed on every replace.
+        p = self.plant
+        by_name = {j.name: j for j in p.joints}
+        joints = [by_name[name] for name in cm.AXES]  # the firmware's axis order, by name
+        tool = p.tool(p.initial_tool)
+        kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
+                              tool_offset_m=tuple(tool.offset_m), elbow=self.pc.firmware.kin.elbow)
+        pc_fw = replace(self.pc.firmware, period_ns=self.pc.clock.period_ns, kin=kin,
+                        joint_limits=tuple((j.lower_limit, j.upper_limit) for j in joints))
+        sp_fw = replace(self.sp.firmware, ad_bits=self.sp.adc.bits,
+                        ad_range_v=self.sp.adc.range_v,
+                        force_gain=tuple(1.0 / v for v in p.sensor.volts_per_unit),
+                        redundant_counts_per_unit=tuple(j.output_counts_per_unit for j in joints))
+        object.__setattr__(self, "pc", replace(self.pc, firmware=pc_fw))
+        object.__setattr__(self, "sp", replace(self.sp, firmware=sp_fw))

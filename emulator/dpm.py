@@ -15,6 +15,8 @@ from bisect import insort
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from firmware.dpm_map import MAP, N_SEMAPHORES
+
 
 @dataclass(frozen=True)
 class DpmConfig:
@@ -29,9 +31,20 @@ class DpmConfig:
     pc_access_ns: int = 300
     semaphores: int = 8
 
+    def __post_init__(self) -> None:
+        end = max(addr + n for addr, n, *_ in MAP)
+        if self.words < end:
+            raise ValueError(f"words: the DPM map needs at least {end}, got {self.words}")
+        if self.semaphores < N_SEMAPHORES:
+            raise ValueError(f"semaphores: the DPM map needs at least {N_SEMAPHORES}, "
+                             f"got {self.semaphores}")
+        for name in ("sp_access_ns", "pc_access_ns"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+
 
 class DualPortMemory:
-    """The memory itself; `port(name, now)` gives each board its side."""
+    """The memory itself; `port(name, access_ns)` gives each board its side."""
 
     def __init__(self, cfg: DpmConfig, now: Callable[[], int]) -> None:
         self.cfg = cfg

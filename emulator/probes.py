@@ -35,9 +35,6 @@ class EventLog:
         for cb in self.subscribers:
             cb(ev)
 
-    def of_kind(self, kind: str) -> list[Event]:
-        return [e for e in self.events if e.kind == kind]
-
 
 class ProbeRecorder:
     """Named time series: each `record(name, t_ns, value)` appends one sample."""

@@ -22,6 +22,11 @@ class RelayConfig:
     close_delay_ns: int = 15_000_000  # coil pick-up and contact bounce settle
     open_delay_ns: int = 8_000_000  # coil drop-out to contacts apart
 
+    def __post_init__(self) -> None:
+        for name in ("close_delay_ns", "open_delay_ns"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+
 
 class MotorPowerRelay:
     """Drives `set_rail(on)` (the plant's power rail) from the permit line and the button."""

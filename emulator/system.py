@@ -6,7 +6,7 @@ and seed give the same event schedule and the same trace bytes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import simpy
@@ -22,14 +22,15 @@ from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
 from firmware import canmatrix as cm
 from firmware.acc import AccChannelConfig, AccConfig, AccFirmware
-from firmware.kinematics import KinematicParams
-from firmware.pc import PcConfig, PcFirmware
-from firmware.safety import SafetyConfig, SafetyFirmware
+from firmware.pc import PcFirmware
+from firmware.safety import SafetyFirmware
 from plant import Plant
-from plant.config import PlantConfig
+from plant.config import JOINT_NAMES, SPINDLE, PlantConfig
 
 ACC_NODES = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
-AXIS_INDEX = {"theta1": 0, "theta2": 1, "z": 2, "roll": 3, "pitch": 4, "spindle": 5}
+# Firmware channel name -> plant amplifier/encoder channel: the wiring, by name, from the
+# plant's own numbering (the firmware's axis order is cm.AXES; the two need not agree).
+AXIS_INDEX = {**{name: i for i, name in enumerate(JOINT_NAMES)}, "spindle": SPINDLE}
 
 # Order in which the run's seed is split; append only, so old seeds keep their streams.
 STREAMS = ("plant", "pc_rt", "faults", "scenario")
@@ -53,10 +54,6 @@ class System:
     probes: ProbeRecorder
     rngs: dict[str, np.random.Generator]
 
-    @property
-    def boards(self) -> tuple:
-        return (self.pc, *self.accs, self.sp)
-
     def run(self, until_ns: int) -> None:
         """Advance simulated time to `until_ns`."""
         self.env.run(until=until_ns)
@@ -66,7 +63,7 @@ class System:
         return self.plant_clock.sync().truth()
 
 
-# -- firmware configuration derived from the plant's nominal (drawing) numbers ----------------
+# -- ACC firmware configuration derived from the plant's nominal (drawing) numbers -----------
 def acc_firmware_config(cfg: SystemConfig, index: int) -> AccConfig:
     """ACC firmware configuration: nominal joint numbers from the plant, tuning from `servo`."""
     node = ACC_NODES[index]
@@ -91,26 +88,9 @@ def acc_firmware_config(cfg: SystemConfig, index: int) -> AccConfig:
                      dac_volts=sec.hw.dac_volts, dac_bits=sec.hw.dac_bits)
 
 
-def safety_firmware_config(cfg: SystemConfig) -> SafetyConfig:
-    p = cfg.plant
-    return replace(cfg.sp.firmware, ad_bits=cfg.sp.adc.bits, ad_range_v=cfg.sp.adc.range_v,
-                   force_gain=tuple(1.0 / v for v in p.sensor.volts_per_unit),
-                   redundant_counts_per_unit=tuple(j.output_counts_per_unit for j in p.joints))
-
-
-def pc_firmware_config(cfg: SystemConfig) -> PcConfig:
-    p = cfg.plant
-    tool = p.tool(p.initial_tool)
-    kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
-                          tool_offset_m=tuple(tool.offset_m), elbow=1)
-    return replace(cfg.pc.firmware, period_ns=cfg.pc.clock.period_ns, kin=kin,
-                   joint_limits=tuple((j.lower_limit, j.upper_limit) for j in p.joints))
-
-
 # -- assembly -------------------------------------------------------------------------------
 def build_system(cfg: SystemConfig, seed: int) -> System:
     """Wire a system from `cfg`; randomness from `seed` only."""
-    cfg.validate()
     seq = np.random.SeedSequence(seed)
     children = seq.spawn(len(STREAMS))
     rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, children, strict=True)}
@@ -127,7 +107,7 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
 
     relay = MotorPowerRelay(env, cfg.relay, rail,
                             lambda kind, d: events.add(env.now, "relay", kind, d))
-    common = dict(bus=bus, events=events, probes=probes)
+    common = dict(bus=bus, events=events, probes=probes, tx_queue_len=cfg.bus.tx_queue_len)
     pc = PcBoard(env, "PC", cfg.pc.clock, dpm=dpm.port("PC", cfg.dpm.pc_access_ns),
                  rt=cfg.pc.rt, rng=rngs["pc_rt"], **common)
     accs = tuple(
@@ -140,10 +120,11 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
     system = System(cfg, env, bus, plant, pclock, dpm, relay, pc, accs, sp, events, probes,
                     rngs)
 
-    pc.start(PcFirmware(pc_firmware_config(cfg), pc))
+    # The tree already holds the firmware's derived numbers (SystemConfig.UNSETTABLE).
+    pc.start(PcFirmware(cfg.pc.firmware, pc))
     for i, acc in enumerate(accs):
         acc.start(AccFirmware(acc_firmware_config(cfg, i), acc))
-    sp.start(SafetyFirmware(safety_firmware_config(cfg), sp))
+    sp.start(SafetyFirmware(cfg.sp.firmware, sp))
     _install_truth_probe(system)
     return system
 

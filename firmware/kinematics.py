@@ -35,6 +35,12 @@ class KinematicParams:
     tool_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.25)
     elbow: int = 1  # +1: theta2 > 0, -1: theta2 < 0
 
+    def __post_init__(self) -> None:
+        if not (self.l1_m > 0 and self.l2_m > 0):
+            raise ValueError(f"l1_m, l2_m: link lengths must be > 0, got {self.l1_m}, {self.l2_m}")
+        if self.elbow not in (1, -1):
+            raise ValueError(f"elbow: +1 or -1, got {self.elbow}")
+
 
 def _u(pitch: float, t: tuple[float, float, float]) -> tuple[float, float, float]:
     """Ry(pitch) @ Rx(pi) @ t: the tool offset before the yaw rotation."""

@@ -101,11 +101,11 @@ class SafetyConfig:
 
     def __post_init__(self) -> None:
         if len(self.force_gain) != 6 or len(self.force_offset_v) != 6:
-            raise ValueError("force_gain and force_offset_v need 6 channels")
+            raise ValueError("force_gain, force_offset_v: need 6 channels")
         if len(self.redundant_counts_per_unit) != 5 or len(self.enc_tolerance) != 5:
-            raise ValueError("redundant_counts_per_unit and enc_tolerance need 5 axes")
+            raise ValueError("redundant_counts_per_unit, enc_tolerance: need 5 axes")
         if self.stop_threshold_n <= self.pause_threshold_default_n:
-            raise ValueError("the stop threshold must be higher than the pause threshold")
+            raise ValueError("stop_threshold_n: must be higher than pause_threshold_default_n")
 
 
 def _w16(v: int) -> int:

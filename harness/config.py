@@ -2,8 +2,9 @@
 
 `--set a.b.c=VALUE` and a scenario file's `[set]` table both go through `apply_overrides`:
 the key is walked through the dataclass tree (integers index tuples of dataclasses), the value
-is converted to the field's declared type, and a new tree is built with `dataclasses.replace`.
-Any bad key or value raises `UsageError` naming the key and the reason.
+is converted to the field's declared type, and a new tree is built with `dataclasses.replace`,
+once per changed section, whose `__post_init__` validates it.  Any bad key or value raises
+`UsageError` naming the key and the reason.
 """
 
 from __future__ import annotations
@@ -111,41 +112,76 @@ def convert(key: str, value: Any, tp: Any) -> Any:
     raise UsageError(f"{key}: values of type {tp} cannot be set")
 
 
-def _set_path(node: Any, path: list[str], value: Any, full: str) -> Any:
+def _resolve(node: Any, path: list[str], value: Any, full: str) -> Any:
+    """Check that `path` names a leaf below `node` and convert `value` to its type."""
     head, rest = path[0], path[1:]
     if isinstance(node, tuple):
         if not head.isdigit() or int(head) >= len(node):
             raise UsageError(f"{full}: {head!r} is not an index 0..{len(node) - 1}")
-        idx = int(head)
-        item = node[idx]
-        new = _set_path(item, rest, value, full) if rest else value
-        return node[:idx] + (new,) + node[idx + 1:]
+        item = node[int(head)]
+        if rest:
+            return _resolve(item, rest, value, full)
+        if dataclasses.is_dataclass(item):
+            convert(full, value, type(item))  # raises: is a section
+        raise UsageError(f"{full}: {head!r} is below a value, not a section")
     if not dataclasses.is_dataclass(node):
         raise UsageError(f"{full}: {head!r} is below a value, not a section")
     names = [f.name for f in dataclasses.fields(node) if f.init]
     if head not in names:
         where = full[: full.rfind(head)].rstrip(".") or "the configuration"
         raise UsageError(f"{full}: no key {head!r} in {where} (known: {', '.join(names)})")
-    current = getattr(node, head)
     if rest:
-        new = _set_path(current, rest, value, full)
-    else:
-        tp = _hints(type(node))[head]
-        new = convert(full, value, tp)
+        return _resolve(getattr(node, head), rest, value, full)
+    return convert(full, value, _hints(type(node))[head])
+
+
+def _rebuild(node: Any, changes: dict[str, Any], prefix: str) -> Any:
+    """`node` with `changes` (name -> new value or nested changes) applied, one
+    `dataclasses.replace` per section, so that the section's `__post_init__` sees all of its
+    new values together (the order of `--set` options never matters)."""
+    def new_value(current: Any, change: Any, key: str) -> Any:
+        return _rebuild(current, change, f"{prefix}{key}.") if isinstance(change, dict) else \
+            change.value
+
+    if isinstance(node, tuple):
+        items = list(node)
+        for key, change in changes.items():
+            items[int(key)] = new_value(items[int(key)], change, key)
+        return tuple(items)
+    kwargs = {key: new_value(getattr(node, key), change, key) for key, change in changes.items()}
     try:
-        return dataclasses.replace(node, **{head: new})
-    except (ValueError, TypeError) as exc:
-        raise UsageError(f"{full}: {exc}") from None
+        return dataclasses.replace(node, **kwargs)
+    except (ValueError, TypeError, KeyError) as exc:
+        # Sections name the offending field first ("period_ns: ..."); put their path in front.
+        raise UsageError(f"{prefix}{exc}") from None
+
+
+@dataclasses.dataclass(frozen=True)
+class _Leaf:
+    value: Any
 
 
 def apply_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
-    """A new configuration tree with each `dotted.key = value` applied, in order."""
+    """A new configuration tree with every `dotted.key = value` applied.
+
+    A key listed in the tree's `UNSETTABLE` (key -> reason; see `emulator.config`) is refused
+    with that reason."""
+    unsettable: dict[str, str] = getattr(type(cfg), "UNSETTABLE", {})
+    tree: dict[str, Any] = {}
     for key, value in overrides.items():
         path = [p for p in key.split(".") if p]
         if not path:
             raise UsageError(f"--set {key!r}: empty key")
-        cfg = _set_path(cfg, path, value, key)
-    return cfg
+        dotted = ".".join(path)
+        for fixed, why in unsettable.items():
+            if dotted == fixed or dotted.startswith(fixed + "."):
+                raise UsageError(f"{key}: cannot be set: {why}")
+        leaf = _Leaf(_resolve(cfg, path, value, key))
+        node = tree
+        for head in path[:-1]:
+            node = node.setdefault(head, {})
+        node[path[-1]] = leaf
+    return _rebuild(cfg, tree, "") if tree else cfg
 
 
 def flatten(cfg: Any, prefix: str = "") -> dict[str, Any]:

@@ -72,11 +72,7 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     """The scenario object and the validated configuration tree of a run."""
     scenario = get_scenario(spec.scenario)()
     cfg = scenario.configure(SystemConfig())
-    cfg = apply_overrides(cfg, dict(spec.overrides))
-    try:
-        cfg.validate()
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    cfg = apply_overrides(cfg, dict(spec.overrides))  # validated section by section
     if spec.faults:
         raise UsageError("fault injection is not available yet: remove --fault")
     return scenario, cfg

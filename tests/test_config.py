@@ -43,9 +43,8 @@ def test_parse_set_requires_equals():
 
 
 def test_validate_rejects_non_integer_bit_time():
-    cfg = apply_overrides(SystemConfig(), {"bus.bitrate": "300000"})
-    with pytest.raises(ValueError, match="bus.bitrate"):
-        cfg.validate()
+    with pytest.raises(UsageError, match="bus.bitrate: 300000 does not give a whole number"):
+        apply_overrides(SystemConfig(), {"bus.bitrate": "300000"})
 
 
 def test_flatten_lists_every_leaf():
@@ -72,9 +71,20 @@ def test_oscillator_ticks_from_count_not_accumulation():
     ("acc.1.hw.dac_bits", "40"),
 ])
 def test_validate_names_the_bad_key(key, value):
-    cfg = apply_overrides(SystemConfig(), {key: value})
-    with pytest.raises(ValueError, match=key.rsplit(".", 1)[0]):
-        cfg.validate()
+    """Each section validates itself; the error starts with the full dotted key."""
+    with pytest.raises(UsageError) as exc:
+        apply_overrides(SystemConfig(), {key: value})
+    assert str(exc.value).startswith(f"{key}: ")
+
+
+def test_coupled_keys_in_any_order():
+    """A section sees all of its new values at once: raising the RT period and then the
+    compute time is as valid as the other order."""
+    for order in (("pc.clock.period_ns", "pc.rt.compute_ns"),
+                  ("pc.rt.compute_ns", "pc.clock.period_ns")):
+        values = {"pc.clock.period_ns": "40000000", "pc.rt.compute_ns": "30000000"}
+        cfg = apply_overrides(SystemConfig(), {k: values[k] for k in order})
+        assert cfg.pc.rt.compute_ns == 30_000_000 and cfg.pc.clock.period_ns == 40_000_000
 
 
 def test_integers_are_exact():

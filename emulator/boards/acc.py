@@ -24,6 +24,12 @@ class AccBoardConfig:
     dac_bits: int = 16
     dac_volts: float = DAC_VOLTS
 
+    def __post_init__(self) -> None:
+        if self.dac_bits not in range(8, 25):
+            raise ValueError(f"dac_bits: 8..24, got {self.dac_bits}")
+        if not self.dac_volts > 0:
+            raise ValueError(f"dac_volts: must be > 0, got {self.dac_volts}")
+
 
 class AccBoard(Board):
     """Implements `firmware.hal.AccHal` on top of the plant's motors and primary encoders."""

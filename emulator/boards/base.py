@@ -29,6 +29,16 @@ class ClockConfig:
     phase_ns: int = 0
     boot_ns: int = 5_000_000  # reset released to first instruction (boot-up frame follows)
 
+    def __post_init__(self) -> None:
+        if self.period_ns <= 0:
+            raise ValueError(f"period_ns: must be positive, got {self.period_ns}")
+        if not -1000.0 <= self.ppm <= 1000.0:
+            raise ValueError(f"ppm: {self.ppm} is not a crystal's error (|ppm| <= 1000)")
+        if self.phase_ns < 0:
+            raise ValueError(f"phase_ns: must be >= 0, got {self.phase_ns}")
+        if self.boot_ns < 0:
+            raise ValueError(f"boot_ns: must be >= 0, got {self.boot_ns}")
+
     def oscillator(self) -> Oscillator:
         return Oscillator(self.period_ns, self.ppm, self.phase_ns)
 
@@ -74,12 +84,12 @@ class Board:
     """Base hardware model.  Subclasses add their registers and implement their HAL."""
 
     def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, bus: Any,
-                 events: EventLog, probes: ProbeRecorder) -> None:
+                 events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32) -> None:
         self.env = env
         self.name = name
         self.clock = clock
         self.osc = clock.oscillator()
-        self.ctrl = bus.attach(name, on_receive=self._on_frame)
+        self.ctrl = bus.attach(name, on_receive=self._on_frame, tx_queue_len=tx_queue_len)
         self.events = events
         self.probes = probes
         self.firmware: Firmware | None = None

@@ -28,6 +28,11 @@ class RtTimerConfig:
     latency_std_ns: int = 20_000
     compute_ns: int = 1_500_000
 
+    def __post_init__(self) -> None:
+        for name in ("latency_min_ns", "latency_std_ns", "compute_ns"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+
 
 class PcBoard(DpmHalMixin, Board):
     """Implements `firmware.hal.PcHal`."""

@@ -21,6 +21,14 @@ class AdcConfig:
     range_v: float = 10.0  # bipolar input range +-range_v
     conversion_ns: int = 60_000  # hold to last channel converted (6 x 10 us)
 
+    def __post_init__(self) -> None:
+        if self.bits not in range(8, 25):
+            raise ValueError(f"bits: 8..24, got {self.bits}")
+        if not self.range_v > 0:
+            raise ValueError(f"range_v: must be > 0, got {self.range_v}")
+        if self.conversion_ns < 0:
+            raise ValueError(f"conversion_ns: must be >= 0, got {self.conversion_ns}")
+
 
 class SafetyBoard(DpmHalMixin, Board):
     """Implements `firmware.hal.SafetyHal`.  The A/D clock is the board's timer: at each edge the

@@ -23,6 +23,7 @@ import simpy
 from simpy.core import NORMAL
 from simpy.events import Event
 
+from emulator.clock import DEFAULT_EPOCH_NS, NS_PER_S
 from emulator.sched import call_later
 
 from .controller import (
@@ -56,10 +57,6 @@ from .socketcan import (
     CAN_ERR_RESTARTED,
     PROT_TYPE_OF_KIND,
 )
-
-NS_PER_S = 1_000_000_000
-DEFAULT_EPOCH_NS = 1_767_225_600 * NS_PER_S  # 2026-01-01T00:00:00Z
-
 
 ARB_PRIORITY = 2
 """SimPy priority of the arbitration event: after NORMAL, see the module docstring."""

@@ -158,7 +158,7 @@ def count_stuff_bits(value: int, nbits: int) -> int:
     After five equal bits the complement is inserted, and the inserted bit counts toward the
     next run (so ``00000 1111`` becomes ``00000 1 1111 0``); a fifth equal bit at the very end
     of the stream is stuffed too.  Table-driven: the leading ``nbits % 8`` bits one at a time,
-    then whole bytes (`_stuff_tables`).
+    then whole bytes (`_stuff_table`).
     """
     st = stuff = 0
     lead = nbits % 8
