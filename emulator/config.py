@@ -153,7 +153,8 @@ class SystemConfig:
     probes: ProbeConfig = field(default_factory=ProbeConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
 
-    # Keys of the tree that cannot be set, and why; harness.config refuses them with the reason.
+    # Keys of the tree that cannot be set, and why; harness.config refuses them with the reason
+    # (`*` stands for any index).
     # The firmware's nominal robot model is the robot as built to drawing (`plant`; a true
     # robot that differs from it is `plant.errors`), its converter and timer settings are the
     # hardware's, its node IDs are the CAN matrix's.  The tree always holds the values the
@@ -177,6 +178,9 @@ class SystemConfig:
                                   "calibration sheet); sp.firmware.force_offset_v is settable",
         "sp.firmware.redundant_counts_per_unit": "derived from plant.joints.N (the redundant "
                                                  "encoders and gearing)",
+        # The robot's kinematic structure (SCARA with a prismatic Z; the wiring is by name).
+        "plant.joints.*.name": "fixed: the joints of the SCARA are theta1 theta2 z roll pitch",
+        "plant.joints.*.prismatic": "fixed: Z is the one prismatic joint of the SCARA",
     }
 
     def __post_init__(self) -> None:

@@ -156,6 +156,12 @@ def _rebuild(node: Any, changes: dict[str, Any], prefix: str) -> Any:
         raise UsageError(f"{prefix}{exc}") from None
 
 
+def _matches(path: list[str], pattern: list[str]) -> bool:
+    """`path` is `pattern` or below it; `*` in the pattern matches one tuple index."""
+    return len(path) >= len(pattern) and all(
+        p == q or (q == "*" and p.isdigit()) for p, q in zip(path, pattern, strict=False))
+
+
 @dataclasses.dataclass(frozen=True)
 class _Leaf:
     value: Any
@@ -172,9 +178,8 @@ def apply_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
         path = [p for p in key.split(".") if p]
         if not path:
             raise UsageError(f"--set {key!r}: empty key")
-        dotted = ".".join(path)
         for fixed, why in unsettable.items():
-            if dotted == fixed or dotted.startswith(fixed + "."):
+            if _matches(path, fixed.split(".")):
                 raise UsageError(f"{key}: cannot be set: {why}")
         leaf = _Leaf(_resolve(cfg, path, value, key))
         node = tree
