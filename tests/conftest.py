@@ -1,0 +1,12 @@
+"""Hypothesis profiles: `ci` (default: bounded, derandomized, so CI is repeatable and quick)
+and `long` (a deeper search, run by hand): `HYPOTHESIS_PROFILE=long python -m pytest ...`."""
+
+import os
+
+from hypothesis import HealthCheck, settings
+
+settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("long", max_examples=2000, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
