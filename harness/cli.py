@@ -34,12 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, modname in COMMANDS.items():
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as exc:
-            if exc.name != modname:
-                raise
-            continue  # command not built yet
+        # A listed command whose module is missing or broken is an installation error: let
+        # the ImportError name it, rather than drop the command from --help.
+        mod = importlib.import_module(modname)
         p = sub.add_parser(name, help=mod.HELP, description=mod.__doc__,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.add_arguments(p)
@@ -55,14 +52,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args._main(args) or 0)
+        rc = int(args._main(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, inside the policy below
+        return rc
     except UsageError as exc:
         print(f"robodoc-emu {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("robodoc-emu: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # `robodoc-emu trace ... | head`: the reader left, that is fine
+    except BrokenPipeError:
+        # The one broken-pipe policy of every command (`robodoc-emu trace ... | head`): the
+        # reader left, which is fine: exit 0 quietly.  stdout goes to /dev/null so that the
+        # interpreter's final flush does not raise again.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0

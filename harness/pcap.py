@@ -173,3 +173,10 @@ class PcapReader(BinaryIOMessageReader):
         for ts, buf in self._pcap:
             yield unpack_frame(buf, seconds_to_ns(ts), self.channel)
         self.stop()
+
+
+# python-can finds these through the entry points in pyproject.toml once the package is
+# installed; registering them here as well makes a plain checkout (PYTHONPATH=.) behave the
+# same, so `can.Logger("x.pcap")` and `can.LogReader("x.pcap")` work wherever this is imported.
+can.io.logger.MESSAGE_WRITERS.setdefault(".pcap", PcapWriter)
+can.io.player.MESSAGE_READERS.setdefault(".pcap", PcapReader)

@@ -27,7 +27,6 @@ from harness.pcap import (
     CAN_ERR_MASK,
     CAN_RTR_FLAG,
     CAN_SFF_MASK,
-    PcapReader,
     message_ns,
 )
 
@@ -125,13 +124,7 @@ class CandumpLogReader(CanutilsLogReader):
 def _open_reader(path: Path, suffix: str) -> can.io.generic.MessageReader:
     if suffix == ".log":
         return CandumpLogReader(path)
-    try:
-        return can.LogReader(path)
-    except ValueError as exc:
-        if suffix == ".pcap" and "unknown log format" in str(exc):
-            # Plugin not registered (package not pip-installed): the class is ours anyway.
-            return PcapReader(path)
-        raise
+    return can.LogReader(path)  # .pcap: harness.pcap registers its reader
 
 
 def _reason(exc: BaseException) -> str:

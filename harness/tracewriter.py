@@ -24,7 +24,7 @@ import can
 from can.io.generic import MessageWriter, TextIOMessageWriter
 
 from harness.errors import UsageError
-from harness.pcap import CAN_ERR_BUSERROR, CAN_ERR_FLAG, CAN_ERR_MASK, PcapWriter
+from harness.pcap import CAN_ERR_BUSERROR, CAN_ERR_FLAG, CAN_ERR_MASK
 
 SUPPORTED = (".log", ".asc", ".blf", ".csv", ".pcap")
 
@@ -113,14 +113,7 @@ def _open(path: Path, suffix: str, **kwargs: Any) -> MessageWriter:
         return CandumpLogWriter(path, **kwargs)
     if suffix == ".asc":
         return WholeSecondASCWriter(path, **kwargs)
-    try:
-        return can.Logger(path, **kwargs)
-    except ValueError:
-        if suffix != ".pcap":
-            raise
-        # The entry point is only visible once the package is installed (pip install -e .);
-        # the class is ours either way.
-        return PcapWriter(path, **kwargs)
+    return can.Logger(path, **kwargs)  # .pcap: harness.pcap registers its writer
 
 
 class TraceWriter:

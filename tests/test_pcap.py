@@ -7,8 +7,10 @@ import re
 import shutil
 import struct
 import subprocess
+import tomllib
 from decimal import Decimal
 from importlib.metadata import entry_points
+from pathlib import Path
 
 import can
 import dpkt
@@ -21,6 +23,7 @@ from harness.pcap import PcapReader, PcapWriter
 from harness.tracewriter import TraceWriter
 
 EFF, RTR, ERR = 0x80000000, 0x40000000, 0x20000000
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def expected_can_id(m: can.Message) -> int:
@@ -47,10 +50,19 @@ def dpkt_records(path) -> list[tuple[int, int, int, bytes]]:
     return out
 
 
-def test_entry_points_make_logger_and_logreader_pick_pcap(tmp_path):
-    names = {ep.name for ep in entry_points(group="can.io.message_writer")}
-    if ".pcap" not in names:
-        pytest.skip("package not installed: pip install -e . registers the .pcap entry points")
+def test_entry_points_declared_for_other_python_can_users():
+    """pyproject.toml declares the plugin for python-can (read from the file, so a plain
+    checkout checks the same as an installed package), naming classes that exist."""
+    eps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]
+    assert eps["can.io.message_writer"] == {".pcap": "harness.pcap:PcapWriter"}
+    assert eps["can.io.message_reader"] == {".pcap": "harness.pcap:PcapReader"}
+    installed = {ep.name: ep.value for ep in entry_points(group="can.io.message_writer")}
+    assert installed.get(".pcap", "harness.pcap:PcapWriter") == "harness.pcap:PcapWriter"
+
+
+def test_logger_and_logreader_pick_pcap(tmp_path):
+    """With harness.pcap imported, python-can's own factories choose our classes, installed
+    package or not."""
     path = tmp_path / "x.pcap"
     with can.Logger(path) as w:
         assert isinstance(w, PcapWriter)

@@ -67,15 +67,10 @@ def main(args: argparse.Namespace) -> int:
     # python-can's candump -L writer does the formatting; it writes to stdout, which it must
     # not close, so it is never stopped.
     out = CandumpLogWriter(sys.stdout, channel="can0")
-    try:
-        for msg in msgs:
-            out(msg)
-            if args.decode:
-                line = decode_line(msg)
-                if line:
-                    sys.stdout.write(f"    {line}\n")
-    except BrokenPipeError:  # `| head` closed the pipe: not an error
-        sys.stderr.close()
-        return 0
-    sys.stdout.flush()
+    for msg in msgs:  # a reader that leaves (`| head`): harness.cli's broken-pipe policy
+        out(msg)
+        if args.decode:
+            line = decode_line(msg)
+            if line:
+                sys.stdout.write(f"    {line}\n")
     return 0
