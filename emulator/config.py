@@ -190,8 +190,9 @@ class SystemConfig:
         by_name = {j.name: j for j in p.joints}
         joints = [by_name[name] for name in cm.AXES]  # the firmware's axis order, by name
         tool = p.tool(p.initial_tool)
+        x, y, z = tool.offset_m
         kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
-                              tool_offset_m=tuple(tool.offset_m), elbow=self.pc.firmware.kin.elbow)
+                              tool_offset_m=(x, y, z), elbow=self.pc.firmware.kin.elbow)
         pc_fw = replace(self.pc.firmware, period_ns=self.pc.clock.period_ns, kin=kin,
                         joint_limits=tuple((j.lower_limit, j.upper_limit) for j in joints))
         sp_fw = replace(self.sp.firmware, ad_bits=self.sp.adc.bits,

@@ -112,10 +112,6 @@ def _w16(v: int) -> int:
     return v & 0xFFFF
 
 
-def _s16(v: int) -> int:
-    return v - 0x10000 if v & 0x8000 else v
-
-
 class SafetyFirmware:
     """The Safety Processor's program."""
 

@@ -39,12 +39,12 @@ def convert(key: str, value: Any, tp: Any) -> Any:
     """Convert a string (from --set) or a TOML value to the annotated type `tp`."""
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
-        args = [a for a in get_args(tp) if a is not type(None)]
+        options = [a for a in get_args(tp) if a is not type(None)]
         if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
-            if len(args) < len(get_args(tp)):
+            if len(options) < len(get_args(tp)):
                 return None
         errors = []
-        for a in args:
+        for a in options:
             try:
                 return convert(key, value, a)
             except UsageError as exc:
@@ -57,6 +57,7 @@ def convert(key: str, value: Any, tp: Any) -> Any:
         return value
     if origin is tuple:
         args = get_args(tp)
+        items: list[Any]
         if isinstance(value, str):
             items = [v for v in value.strip("()[] ").split(",") if v.strip()]
         elif isinstance(value, (list, tuple)):

@@ -19,7 +19,6 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PROJECT = ("plant", "firmware", "emulator", "harness")
 ALLOWED = {
     "plant": {"numpy", "scipy", "plant"},
     "firmware": {"numpy", "firmware"},

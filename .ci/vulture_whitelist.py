@@ -1,0 +1,42 @@
+"""Names vulture (CI, `[tool.vulture]` in pyproject.toml) reports as unused that are used in a
+way it cannot see.  Each group says why.  Dead code is deleted, not listed here; the last two
+groups are modules being rewritten on other branches (the plant split, the CAN bus and
+controller merge), whose owners delete or keep these names there and then drop the lines."""
+
+# ruff: noqa: B018, E702, F821
+# fmt: off
+
+# -- registries: found by name, never referenced directly --------------------------------
+ClearPause; FaultReset; Hold; Spindle; SetPauseThreshold; Wait; PowerEnable  # pendant commands
+ClearPauseVerb; FaultResetVerb; HoldVerb; MoveJointVerb; MoveLinearVerb; ServoOffVerb  # @register
+ServoOnVerb; SetPauseThresholdVerb; SpindleVerb; WaitVerb; make_verb
+MoveScenario  # harness.scenarios registry
+
+# -- protocols of third parties: called by python-can, SimPy, pytest or through getattr -----
+_.on_queue; _.on_wire  # bus hooks, dispatched by CanBus.add_hook through getattr
+_.bitrate_switch; _.error_state_indicator  # can.Message slots a SimMessage fills
+_._ok  # simpy.Event's attribute, set by emulator.sched for SimPy
+pytestmark  # pytest
+
+# -- documented tables: a complete table is kept whole -------------------------------------
+CAN_ERR_CRTL_RX_OVERFLOW; CAN_ERR_CRTL_TX_OVERFLOW; CAN_ERR_CRTL_UNSPEC  # linux/can/error.h
+CAN_ERR_LOSTARB; CAN_ERR_PROT_OVERLOAD; CAN_ERR_TRX; CAN_ERR_TX_TIMEOUT
+FORCE_BLOCK_LEN  # docs/dpm.md
+PHASES  # firmware.trajectory's profile phases, named in docs/firmware.md
+
+# -- diagnostics: counters of the hardware and firmware models, read by users and tests ----
+_.overruns; _.tx_dropped; _.accesses; _.stale_count; _.sync_count; _.force
+
+# -- plant/ (being split on the plant branch) ----------------------------------------------
+THETA2; _._s_gain; _._s_noise; _._s_off; _._vm; _._xm; _.bone_swept; _.candidates
+_.engagement; _.joint; _.max_output_torque; _.signed_distance; encoder_counts
+motor_angle_rad; pin_sockets_m; rig_force_n; tip_x_m; tip_y_m; tip_z_m  # Truth fields
+f_cut  # tests/test_plant_bone.py
+DAC_FULL_SCALE  # emulator/boards/acc.py
+
+# -- emulator/can (bus and controller being merged on the CAN branch) ----------------------
+_.bits_to_ns; _.remove_hook; _.rx_errors; _.rx_ok; _.tx_errors; _.warning
+count_stuff_bits; stuffed_frame_ns
+
+# -- read by mypy only -----------------------------------------------------------------------
+safety  # .ci/hal_conformance.py
