@@ -8,11 +8,15 @@ written even when the emulator itself fails (`outcome = harness_error`), so noth
 from __future__ import annotations
 
 import json
+import shutil
 import time
 import traceback
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import simpy
 
 from emulator.clock import NS_PER_S, ns
 from emulator.config import SystemConfig
@@ -68,6 +72,24 @@ class RunResult:
         return out
 
 
+PROBE_SPOOL = ".probes"  # in the output directory while a run lasts
+PROBE_FLUSH_NS = 10 * NS_PER_S
+
+
+def stream_probes(system: System, spool: Path, every_ns: int = PROBE_FLUSH_NS) -> None:
+    """Move the probes' samples to `spool` every `every_ns` of simulated time, so that memory
+    stays flat however long the run (the trace writers stream already)."""
+    system.probes.spool_to(spool)
+    env = system.env
+
+    def flusher() -> Generator[simpy.Event, None, None]:
+        while True:
+            yield env.timeout(every_ns)
+            system.probes.flush(env._now)
+
+    env.process(flusher())
+
+
 def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     """The scenario object and the validated configuration tree of a run."""
     scenario = get_scenario(spec.scenario)()
@@ -101,6 +123,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     stalled: str | None = None
     try:
         system = build_system(cfg, spec.seed)
+        if out_dir is not None:
+            stream_probes(system, out_dir / PROBE_SPOOL)
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
@@ -150,6 +174,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                 from harness.plots import plot_run
 
                 files.update(plot_run(system, out_dir))
+            system.probes.close()
+            shutil.rmtree(out_dir / PROBE_SPOOL, ignore_errors=True)
     result = RunResult(spec, outcome, sim_s, wall, events, metrics, error, files)
     if out_dir is not None:
         summary = result.summary()

@@ -23,12 +23,16 @@ def _rows(name: str, t: Any, v: Any) -> Iterator[tuple[int, str, float]]:
 
 
 def write_timeseries(system: Any, out_dir: Path, name: str = "timeseries.csv") -> str:
-    """Write every probe of `system.probes`; returns the file name."""
-    probes = system.probes
-    streams = [_rows(pname, *probes.series(pname)) for pname in probes.names]
+    """Write every probe of `system.probes`; returns the file name.
+
+    Chunk by chunk (`ProbeRecorder.chunks`: every sample of a chunk precedes the next chunk),
+    so a long run spooled to disk is written with bounded memory, in the same order as one
+    merge of everything."""
     with open(out_dir / name, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["t_s", "probe", "value"])
-        for t_ns, pname, value in heapq.merge(*streams):
-            w.writerow([_t(t_ns), pname, repr(value)])
+        for chunk in system.probes.chunks():
+            streams = [_rows(pname, *chunk[pname]) for pname in sorted(chunk)]
+            for t_ns, pname, value in heapq.merge(*streams):
+                w.writerow([_t(t_ns), pname, repr(value)])
     return name

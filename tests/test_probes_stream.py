@@ -1,0 +1,51 @@
+"""Probes streamed to disk: the same series and the same timeseries.csv bytes as in memory,
+with bounded memory (samples before each flush leave the lists)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from emulator.probes import ProbeRecorder
+from harness.timeseries import write_timeseries
+
+
+def _fill(rec: ProbeRecorder, rng: np.random.Generator, t0: int, t1: int) -> None:
+    """Samples of three series at shared and own instants (ties across series included)."""
+    for t in range(t0, t1, 250):
+        for name in ("b.x", "a.y", "c.z"):
+            if rng.random() < 0.7:
+                rec.record(name, t, float(rng.normal()))
+        if rng.random() < 0.2:  # a second sample at the same instant
+            rec.record("a.y", t, float(rng.normal()))
+
+
+def test_spooled_series_and_csv_match_in_memory(tmp_path):
+    mem, disk = ProbeRecorder(), ProbeRecorder()
+    disk.spool_to(tmp_path / "spool")
+    ra, rb = np.random.default_rng(7), np.random.default_rng(7)
+    for step in range(10):
+        lo, hi = step * 10_000, (step + 1) * 10_000
+        _fill(mem, ra, lo, hi)
+        _fill(disk, rb, lo, hi)
+        disk.flush(hi - 250)  # cut at an instant that still has samples: they stay
+        assert all(len(disk.channel(n)[0]) < 60 for n in disk.names)  # memory bounded
+    for name in mem.names:
+        for a, b in zip(mem.series(name), disk.series(name), strict=True):
+            assert np.array_equal(a, b)
+    (tmp_path / "m").mkdir()
+    (tmp_path / "d").mkdir()
+    write_timeseries(SimpleNamespace(probes=mem), tmp_path / "m")
+    write_timeseries(SimpleNamespace(probes=disk), tmp_path / "d")
+    text = (tmp_path / "m" / "timeseries.csv").read_bytes()
+    assert text == (tmp_path / "d" / "timeseries.csv").read_bytes()
+    assert text.count(b"\n") > 1000
+
+
+def test_flush_without_spool_keeps_everything():
+    rec = ProbeRecorder()
+    rec.record("x", 5, 1.0)
+    rec.flush(10)
+    t, v = rec.series("x")
+    assert t.tolist() == [5] and v.tolist() == [1.0]
