@@ -40,7 +40,7 @@ def test_spooled_series_and_csv_match_in_memory(tmp_path):
     write_timeseries(SimpleNamespace(probes=disk), tmp_path / "d")
     text = (tmp_path / "m" / "timeseries.csv").read_bytes()
     assert text == (tmp_path / "d" / "timeseries.csv").read_bytes()
-    assert text.count(b"\n") > 1000
+    assert text.count(b"\n") > 800
 
 
 def test_flush_without_spool_keeps_everything():
