@@ -17,6 +17,7 @@ COMMANDS: dict[str, str] = {
     "trace": "harness.commands.trace",
     "dbc": "harness.commands.dbc",
     "bench": "harness.commands.bench",
+    "soak": "harness.commands.soak",
 }
 
 

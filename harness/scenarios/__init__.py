@@ -10,7 +10,7 @@ from harness.errors import UsageError
 from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
-_BUILTIN_MODULES = ("harness.scenarios.move",)
+_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.loop")
 _loaded = False
 
 
