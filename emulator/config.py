@@ -27,10 +27,17 @@ from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
 from firmware import canmatrix as cm
+from firmware.acc import AccChannelConfig, AccConfig
 from firmware.kinematics import KinematicParams
 from firmware.pc import PcConfig
 from firmware.safety import SafetyConfig
-from plant.config import PlantConfig
+from plant.config import JOINT_NAMES, SPINDLE, PlantConfig
+
+ACC_NODES = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
+# Firmware channel name -> plant amplifier/encoder channel: the wiring, by name, from the
+# plant's own numbering (the firmware's axis order is cm.AXES; the assembly never relies on
+# the two being the same).
+AXIS_INDEX = {**{name: i for i, name in enumerate(JOINT_NAMES)}, "spindle": SPINDLE}
 
 
 @dataclass(frozen=True)
@@ -193,11 +200,59 @@ class SystemConfig:
         x, y, z = tool.offset_m
         kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
                               tool_offset_m=(x, y, z), elbow=self.pc.firmware.kin.elbow)
-        pc_fw = replace(self.pc.firmware, period_ns=self.pc.clock.period_ns, kin=kin,
-                        joint_limits=tuple((j.lower_limit, j.upper_limit) for j in joints))
-        sp_fw = replace(self.sp.firmware, ad_bits=self.sp.adc.bits,
-                        ad_range_v=self.sp.adc.range_v,
-                        force_gain=tuple(1.0 / v for v in p.sensor.volts_per_unit),
-                        redundant_counts_per_unit=tuple(j.output_counts_per_unit for j in joints))
+        try:
+            pc_fw = replace(self.pc.firmware, period_ns=self.pc.clock.period_ns, kin=kin,
+                            joint_limits=tuple((j.lower_limit, j.upper_limit) for j in joints))
+        except ValueError as exc:
+            raise ValueError(self._derived_error("pc.firmware", exc)) from None
+        if not all(p.sensor.volts_per_unit):
+            raise ValueError("plant.sensor.volts_per_unit: must be non-zero "
+                             "(sp.firmware.force_gain is its inverse)")
+        try:
+            sp_fw = replace(self.sp.firmware, ad_bits=self.sp.adc.bits,
+                            ad_range_v=self.sp.adc.range_v,
+                            force_gain=tuple(1.0 / v for v in p.sensor.volts_per_unit),
+                            redundant_counts_per_unit=tuple(j.output_counts_per_unit
+                                                            for j in joints))
+        except ValueError as exc:
+            raise ValueError(self._derived_error("sp.firmware", exc)) from None
         object.__setattr__(self, "pc", replace(self.pc, firmware=pc_fw))
         object.__setattr__(self, "sp", replace(self.sp, firmware=sp_fw))
+        for i in range(len(ACC_NODES)):
+            self.acc_firmware(i)  # a plant number the ACC firmware cannot use fails here
+
+    def _derived_error(self, section: str, exc: Exception) -> str:
+        """A derived value the firmware refuses: name the key it came from."""
+        text = str(exc)
+        field = text.split(":")[0].split(",")[0].strip()
+        why = self.UNSETTABLE.get(f"{section}.{field}", "derived from other keys")
+        return f"{section}.{text} ({why})"
+
+    def acc_firmware(self, index: int) -> AccConfig:
+        """ACC `index`'s firmware configuration: nominal joint numbers from the plant, tuning
+        from `servo`, timing from the clocks."""
+        node = ACC_NODES[index]
+        p = self.plant
+        chans = []
+        for name, kind in cm.ACC_CHANNELS[node]:
+            if kind == "rpm":
+                chans.append(AccChannelConfig(name, kind, counts_per_unit=0.0,
+                                              torque_per_volt=p.spindle.rpm_per_volt))
+                continue
+            j = p.joints[AXIS_INDEX[name]]
+            t = self.servo.axis(name)
+            try:
+                chans.append(AccChannelConfig(
+                    name, kind, counts_per_unit=j.motor_counts_per_unit,
+                    torque_per_volt=j.output_torque_per_volt, inertia=j.nominal_inertia,
+                    gravity_load=j.gravity_load, limit_min=j.lower_limit,
+                    limit_max=j.upper_limit, ferr_limit=t.ferr_limit, v_max=t.v_max,
+                    bandwidth_hz=t.bandwidth_hz, damping=t.damping))
+            except ValueError as exc:
+                raise ValueError(f"plant.joints.{AXIS_INDEX[name]}: the ACC firmware's "
+                                 f"nominal numbers follow from this joint ({exc})") from None
+        sec = self.acc[index]
+        return AccConfig(node_id=node, channels=(chans[0], chans[1]),
+                         servo_period_ns=sec.clock.period_ns,
+                         pc_period_ns=self.pc.clock.period_ns,
+                         dac_volts=sec.hw.dac_volts, dac_bits=sec.hw.dac_bits)

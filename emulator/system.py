@@ -16,21 +16,15 @@ from emulator.boards.base import PlantClock
 from emulator.boards.pc import PcBoard
 from emulator.boards.safety import SafetyBoard
 from emulator.can.bus import CanBus
-from emulator.config import SystemConfig
+from emulator.config import ACC_NODES, AXIS_INDEX, SystemConfig
 from emulator.dpm import DualPortMemory
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
 from firmware import canmatrix as cm
-from firmware.acc import AccChannelConfig, AccConfig, AccFirmware
+from firmware.acc import AccFirmware
 from firmware.pc import PcFirmware
 from firmware.safety import SafetyFirmware
 from plant import Plant
-from plant.config import JOINT_NAMES, SPINDLE, PlantConfig
-
-ACC_NODES = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
-# Firmware channel name -> plant amplifier/encoder channel: the wiring, by name, from the
-# plant's own numbering (the firmware's axis order is cm.AXES; the two need not agree).
-AXIS_INDEX = {**{name: i for i, name in enumerate(JOINT_NAMES)}, "spindle": SPINDLE}
 
 # Order in which the run's seed is split; append only, so old seeds keep their streams.
 STREAMS = ("plant", "pc_rt", "faults", "scenario")
@@ -61,31 +55,6 @@ class System:
     def truth(self):
         """The plant's ground truth now (oracles and probes only)."""
         return self.plant_clock.sync().truth()
-
-
-# -- ACC firmware configuration derived from the plant's nominal (drawing) numbers -----------
-def acc_firmware_config(cfg: SystemConfig, index: int) -> AccConfig:
-    """ACC firmware configuration: nominal joint numbers from the plant, tuning from `servo`."""
-    node = ACC_NODES[index]
-    p: PlantConfig = cfg.plant
-    chans = []
-    for name, kind in cm.ACC_CHANNELS[node]:
-        if kind == "rpm":
-            chans.append(AccChannelConfig(name, kind, counts_per_unit=0.0,
-                                          torque_per_volt=p.spindle.rpm_per_volt))
-            continue
-        j = p.joints[AXIS_INDEX[name]]
-        t = cfg.servo.axis(name)
-        chans.append(AccChannelConfig(
-            name, kind, counts_per_unit=j.motor_counts_per_unit,
-            torque_per_volt=j.output_torque_per_volt, inertia=j.nominal_inertia,
-            gravity_load=j.gravity_load, limit_min=j.lower_limit, limit_max=j.upper_limit,
-            ferr_limit=t.ferr_limit, v_max=t.v_max, bandwidth_hz=t.bandwidth_hz,
-            damping=t.damping))
-    sec = cfg.acc[index]
-    return AccConfig(node_id=node, channels=(chans[0], chans[1]),
-                     servo_period_ns=sec.clock.period_ns, pc_period_ns=cfg.pc.clock.period_ns,
-                     dac_volts=sec.hw.dac_volts, dac_bits=sec.hw.dac_bits)
 
 
 # -- assembly -------------------------------------------------------------------------------
@@ -123,7 +92,7 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
     # The tree already holds the firmware's derived numbers (SystemConfig.UNSETTABLE).
     pc.start(PcFirmware(cfg.pc.firmware, pc))
     for i, acc in enumerate(accs):
-        acc.start(AccFirmware(acc_firmware_config(cfg, i), acc))
+        acc.start(AccFirmware(cfg.acc_firmware(i), acc))
     sp.start(SafetyFirmware(cfg.sp.firmware, sp))
     _install_truth_probe(system)
     return system

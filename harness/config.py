@@ -10,6 +10,7 @@ once per changed section, whose `__post_init__` validates it.  Any bad key or va
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from typing import Any, Union, get_args, get_origin, get_type_hints
@@ -100,8 +101,8 @@ def convert(key: str, value: Any, tp: Any) -> Any:
             out = float(str(value).replace("_", "")) if isinstance(value, str) else float(value)
         except (TypeError, ValueError):
             raise UsageError(f"{key}: expected a number, got {value!r}") from None
-        if out != out:
-            raise UsageError(f"{key}: NaN is not a value")
+        if not math.isfinite(out):
+            raise UsageError(f"{key}: {out} is not a value (finite numbers only)")
         return out
     if tp is str:
         if not isinstance(value, str):
@@ -131,9 +132,15 @@ def _resolve(node: Any, path: list[str], value: Any, full: str) -> Any:
     if head not in names:
         where = full[: full.rfind(head)].rstrip(".") or "the configuration"
         raise UsageError(f"{full}: no key {head!r} in {where} (known: {', '.join(names)})")
+    current = getattr(node, head)
     if rest:
-        return _resolve(getattr(node, head), rest, value, full)
-    return convert(full, value, _hints(type(node))[head])
+        return _resolve(current, rest, value, full)
+    new = convert(full, value, _hints(type(node))[head])
+    # A per-axis or per-channel list keeps its length (5 joints, 6 force channels ...).
+    if isinstance(current, tuple) and current and isinstance(new, tuple) \
+            and len(new) != len(current):
+        raise UsageError(f"{full}: expected {len(current)} values, got {len(new)}")
+    return new
 
 
 def _rebuild(node: Any, changes: dict[str, Any], prefix: str) -> Any:
@@ -155,6 +162,16 @@ def _rebuild(node: Any, changes: dict[str, Any], prefix: str) -> Any:
     except (ValueError, TypeError, KeyError) as exc:
         # Sections name the offending field first ("period_ns: ..."); put their path in front.
         raise UsageError(f"{prefix}{exc}") from None
+    except ArithmeticError as exc:  # a check that divides by the new value
+        keys = ", ".join(_leaf_keys(changes))
+        raise UsageError(f"{keys}: not a usable value ({exc})") from None
+
+
+def _leaf_keys(changes: dict[str, Any]) -> list[str]:
+    out = []
+    for change in changes.values():
+        out += _leaf_keys(change) if isinstance(change, dict) else [change.key]
+    return out
 
 
 def _matches(path: list[str], pattern: list[str]) -> bool:
@@ -166,6 +183,7 @@ def _matches(path: list[str], pattern: list[str]) -> bool:
 @dataclasses.dataclass(frozen=True)
 class _Leaf:
     value: Any
+    key: str  # as the user wrote it
 
 
 def apply_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
@@ -182,7 +200,7 @@ def apply_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
         for fixed, why in unsettable.items():
             if _matches(path, fixed.split(".")):
                 raise UsageError(f"{key}: cannot be set: {why}")
-        leaf = _Leaf(_resolve(cfg, path, value, key))
+        leaf = _Leaf(_resolve(cfg, path, value, key), key)
         node = tree
         for head in path[:-1]:
             node = node.setdefault(head, {})
