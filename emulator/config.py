@@ -29,6 +29,7 @@ from emulator.relay import RelayConfig
 from firmware import canmatrix as cm
 from firmware.acc import AccChannelConfig, AccConfig
 from firmware.kinematics import KinematicParams
+from firmware.milling import MillSettings
 from firmware.pc import PcConfig
 from firmware.safety import SafetyConfig
 from plant.config import JOINT_NAMES, SPINDLE, PlantConfig
@@ -159,6 +160,7 @@ class SystemConfig:
     servo: ServoTuning = field(default_factory=ServoTuning)
     probes: ProbeConfig = field(default_factory=ProbeConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    mill: MillSettings = field(default_factory=MillSettings)  # the `mill` verb's settings
 
     # Keys of the tree that cannot be set, and why; harness.config refuses them with the reason
     # (`*` stands for any index).

@@ -95,6 +95,10 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     scenario = get_scenario(spec.scenario)()
     cfg = scenario.configure(SystemConfig())
     cfg = apply_overrides(cfg, dict(spec.overrides))  # validated section by section
+    try:
+        scenario.check(cfg)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     if spec.faults:
         raise UsageError("fault injection is not available yet: remove --fault")
     return scenario, cfg

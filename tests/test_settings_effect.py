@@ -19,6 +19,7 @@ from emulator.system import System, build_system
 from harness.cli import main
 from harness.config import apply_overrides, flatten
 from harness.errors import UsageError
+from harness.scenarios.mill import plan as mill_plan
 
 DEFAULT = SystemConfig()
 FLAT = flatten(DEFAULT)
@@ -88,6 +89,8 @@ def _consumers(system: System) -> dict[str, Any]:
         "sp.firmware": system.sp.firmware.cfg,
         "dpm": system.dpm.cfg,
         "relay": system.relay.cfg, "plant": system.plant.cfg,
+        # The mill verb's settings reach the firmware as the mill scenario's plan.
+        "mill": mill_plan(system.cfg)[2],
     }
     for i, acc in enumerate(system.accs):
         out[f"acc.{i}.clock"] = acc.clock
