@@ -1,7 +1,7 @@
 """Names vulture (CI, `[tool.vulture]` in pyproject.toml) reports as unused that are used in a
 way it cannot see.  Each group says why.  Dead code is deleted, not listed here; the last two
-groups are modules being rewritten on other branches (the plant split, the CAN bus and
-controller merge), whose owners delete or keep these names there and then drop the lines."""
+groups are in modules others own (the plant; the CAN bus and controller, being merged on
+another branch), whose owners delete or keep these names and then drop the lines."""
 
 # ruff: noqa: B018, E702, F821
 # fmt: off
@@ -10,7 +10,7 @@ controller merge), whose owners delete or keep these names there and then drop t
 ClearPause; FaultReset; Hold; Spindle; SetPauseThreshold; Wait; PowerEnable  # pendant commands
 ClearPauseVerb; FaultResetVerb; HoldVerb; MoveJointVerb; MoveLinearVerb; ServoOffVerb  # @register
 ServoOnVerb; SetPauseThresholdVerb; SpindleVerb; WaitVerb; make_verb
-MoveScenario  # harness.scenarios registry
+MoveScenario; MillScenario  # harness.scenarios registry
 
 # -- protocols of third parties: called by python-can, SimPy, pytest or through getattr -----
 _.on_queue; _.on_wire  # bus hooks, dispatched by CanBus.add_hook through getattr
@@ -25,11 +25,10 @@ FORCE_BLOCK_LEN  # docs/dpm.md
 PHASES  # firmware.trajectory's profile phases, named in docs/firmware.md
 
 # -- diagnostics: counters of the hardware and firmware models, read by users and tests ----
-_.overruns; _.tx_dropped; _.accesses; _.stale_count; _.sync_count; _.force
+_.overruns; _.tx_dropped; _.accesses; _.stale_count; _.sync_count
 
-# -- plant/ (being split on the plant branch) ----------------------------------------------
-THETA2; _._s_gain; _._s_noise; _._s_off; _._vm; _._xm; _.bone_swept; _.candidates
-_.engagement; _.joint; _.max_output_torque; _.signed_distance; encoder_counts
+# -- plant/ (its owners decide) ----------------------------------------------------------
+THETA2; _.engagement; _.joint; _.max_output_torque; _.signed_distance
 motor_angle_rad; pin_sockets_m; rig_force_n; tip_x_m; tip_y_m; tip_z_m  # Truth fields
 f_cut  # tests/test_plant_bone.py
 DAC_FULL_SCALE  # emulator/boards/acc.py

@@ -168,7 +168,7 @@ def _rebuild(node: Any, changes: dict[str, Any], prefix: str) -> Any:
 
 
 def _leaf_keys(changes: dict[str, Any]) -> list[str]:
-    out = []
+    out: list[str] = []
     for change in changes.values():
         out += _leaf_keys(change) if isinstance(change, dict) else [change.key]
     return out

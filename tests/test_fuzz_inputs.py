@@ -34,7 +34,7 @@ TMP = settings(suppress_health_check=[HealthCheck.function_scoped_fixture])
 @contextlib.contextmanager
 def time_limit(seconds: float):
     """Fail instead of hanging (SIGALRM: main thread, POSIX)."""
-    def expired(signum: int, frame: Any) -> None:
+    def expired(_signum: int, _frame: Any) -> None:
         raise TimeoutError(f"no answer within {seconds} s")
 
     old = signal.signal(signal.SIGALRM, expired)
