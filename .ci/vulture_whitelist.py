@@ -39,3 +39,10 @@ count_stuff_bits; stuffed_frame_ns
 
 # -- read by mypy only -----------------------------------------------------------------------
 safety  # .ci/hal_conformance.py
+
+# -- CANopen (firmware/sdo.py, harness/canplugin.py, harness/live.py) -------------------------
+ABORT_UNSUPPORTED; ABORT_GENERAL  # CiA 301 SDO abort codes, a documented table
+_.requests; _.aborts; _.rejected  # diagnostics counters
+_.channel_info; _._recv_internal  # python-can BusABC protocol
+achieved_factor; lateness_p50_us; lateness_p99_us; lateness_max_us  # report fields (JSON)
+_.RESPONSE_TIMEOUT  # canopen's SdoClient setting, set by a test

@@ -23,6 +23,7 @@ from emulator.boards.acc import AccBoardConfig
 from emulator.boards.base import ClockConfig
 from emulator.boards.pc import RtTimerConfig
 from emulator.boards.safety import AdcConfig
+from emulator.can.bitrate import bit_time_ns
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
@@ -51,11 +52,7 @@ class BusConfig:
     name: str = "can0"
 
     def __post_init__(self) -> None:
-        if self.bitrate <= 0 or 1_000_000_000 % self.bitrate:
-            raise ValueError(f"bitrate: {self.bitrate} does not give a whole number "
-                             "of nanoseconds per bit (125000..1000000 do)")
-        if not 10_000 <= self.bitrate <= 1_000_000:
-            raise ValueError("bitrate: must be 10 kbit/s .. 1 Mbit/s (classic CAN)")
+        bit_time_ns(self.bitrate)  # the one bitrate rule; its message starts "bitrate"
         if self.tx_queue_len < 1:
             raise ValueError(f"tx_queue_len: must be at least 1, got {self.tx_queue_len}")
 

@@ -105,9 +105,11 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
 
 
 def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str, ...] = (),
-            plot: bool = False) -> RunResult:
+            plot: bool = False, live: Any = None) -> RunResult:
     """Run `spec`; with `out_dir`, write the run's files there: always `trace.log`
-    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap")."""
+    (candump -L), and the trace again in each of `trace_formats` (e.g. "pcap").  ``live``
+    (`harness.live.LiveOptions`) paces the run, bridges it and streams candump lines; its
+    figures go to summary.json as ``live``."""
     scenario, cfg = configure(spec)
     files: dict[str, str] = {}
     writers = []
@@ -125,6 +127,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     tap = OracleTap()
     finished = True
     stalled: str | None = None
+    session = None
     try:
         system = build_system(cfg, spec.seed)
         if out_dir is not None:
@@ -132,15 +135,27 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
+        if live is not None:
+            import sys
+
+            from harness.live import LiveSession
+
+            session = LiveSession(system, live, sys.stdout)
         op = Operator(system)
         proc = system.env.process(scenario.script(op))
         try:
-            system.env.run(until=proc | system.env.timeout(ns(spec.max_sim_s)))
+            until = proc | system.env.timeout(ns(spec.max_sim_s))
+            if session is not None:
+                session.run(until)
+            else:
+                system.env.run(until=until)
         except ScenarioTimeout as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
         else:
-            if not proc.triggered:
+            if session is not None and session.stopped_by:
+                error = f"run stopped early: {session.stopped_by}"
+            elif not proc.triggered:
                 # A time budget ran out: that says nothing about safety, so no oracle verdict.
                 error = (f"scenario did not finish within max_sim_s = {spec.max_sim_s} s of "
                          "simulated time")
@@ -152,6 +167,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     else:
         error_tb = None
     finally:
+        if session is not None:
+            session.close()
         for writer in writers:
             writer.close()
     wall = time.perf_counter() - wall0
@@ -185,6 +202,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
         summary = result.summary()
         if error_tb:
             summary["traceback"] = error_tb
+        if session is not None:
+            summary["live"] = session.summary()
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=_json) + "\n")
     return result
 
