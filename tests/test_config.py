@@ -43,7 +43,7 @@ def test_parse_set_requires_equals():
 
 
 def test_validate_rejects_non_integer_bit_time():
-    with pytest.raises(UsageError, match="bus.bitrate: 300000 does not give a whole number"):
+    with pytest.raises(UsageError, match=r"^bus\.bitrate 300000: 1e9/bitrate ns per bit"):
         apply_overrides(SystemConfig(), {"bus.bitrate": "300000"})
 
 
