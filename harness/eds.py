@@ -1,19 +1,13 @@
 """EDS files (CiA 306) of the nodes' object dictionaries (`firmware.objdict`).
 
-The dictionaries are built exactly as the firmware builds them (the same derivation from the
-system configuration as `emulator.system`), so the thresholds an EDS shows are the ones the
-node answers by SDO.
+The dictionaries are built exactly as the firmware builds them (from the same firmware
+configurations the system configuration derives: `SystemConfig.acc_firmware`, `pc.firmware`,
+`sp.firmware`), so the thresholds an EDS shows are the ones the node answers by SDO.
 """
 
 from __future__ import annotations
 
-from emulator.config import SystemConfig
-from emulator.system import (
-    ACC_NODES,
-    acc_firmware_config,
-    pc_firmware_config,
-    safety_firmware_config,
-)
+from emulator.config import ACC_NODES, SystemConfig
 from firmware import canmatrix as cm
 from firmware import objdict as od
 from firmware.objdict import acc_dictionary, pc_dictionary, sp_dictionary
@@ -25,9 +19,9 @@ _BAUD_KBIT = (10, 20, 50, 125, 250, 500, 800, 1000)
 def node_dictionaries(cfg: SystemConfig | None = None) -> dict[int, od.NodeDictionary]:
     """Every node's dictionary for the configuration ``cfg`` (the defaults if None)."""
     cfg = cfg or SystemConfig()
-    out = {node: acc_dictionary(acc_firmware_config(cfg, i)) for i, node in enumerate(ACC_NODES)}
-    out[cm.NODE_SP] = sp_dictionary(safety_firmware_config(cfg))
-    out[cm.NODE_PC] = pc_dictionary(pc_firmware_config(cfg))
+    out = {node: acc_dictionary(cfg.acc_firmware(i)) for i, node in enumerate(ACC_NODES)}
+    out[cm.NODE_SP] = sp_dictionary(cfg.sp.firmware)
+    out[cm.NODE_PC] = pc_dictionary(cfg.pc.firmware)
     return dict(sorted(out.items()))
 
 

@@ -46,11 +46,7 @@ def main(args: argparse.Namespace) -> int:
     from harness.config import apply_overrides, parse_set
     from harness.eds import eds_text, node_dictionaries
 
-    cfg = apply_overrides(SystemConfig(), parse_set(args.set))
-    try:
-        cfg.validate()
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    cfg = apply_overrides(SystemConfig(), parse_set(args.set))  # validated section by section
     dicts = node_dictionaries(cfg)
     if args.node.lower() == "all":
         out = Path(args.output or ".")
