@@ -3,15 +3,21 @@
 `--set KEY=VALUE` addresses this tree (`bus.bitrate`, `pc.rt.latency_std_ns`,
 `acc.0.clock.ppm`, `sp.adc.bits`, `plant.joints.2.stiffness`, `servo.z.bandwidth_hz` ...).
 
+Every section checks its own fields in `__post_init__` (ValueError starting with the field's
+name; `harness.config` puts the section's dotted path in front), so no tree with a bad value
+can be built.
+
 The firmware's nominal robot numbers (kinematics, encoder resolutions, torque per volt,
-inertias, limits, force-sensor gains) are not in this tree: the assembly derives them from the
-plant's nominal configuration (`plant`, the robot as built to drawing), because that is where
-the drawing's numbers live.  The true plant differs from them only by `plant.errors`.
+inertias, limits, force-sensor gains) are derived from the plant's nominal configuration
+(`plant`, the robot as built to drawing), because that is where the drawing's numbers live;
+the true plant differs from them only by `plant.errors`.  Those that appear in the firmware
+sections of this tree are listed in `SystemConfig.UNSETTABLE` and cannot be set.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 from emulator.boards.acc import AccBoardConfig
 from emulator.boards.base import ClockConfig
@@ -21,10 +27,19 @@ from emulator.can.bitrate import bit_time_ns
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
+from firmware import canmatrix as cm
+from firmware.acc import AccChannelConfig, AccConfig
+from firmware.kinematics import KinematicParams
 from firmware.milling import MillSettings
 from firmware.pc import PcConfig
 from firmware.safety import SafetyConfig
-from plant.config import PlantConfig
+from plant.config import JOINT_NAMES, SPINDLE, PlantConfig
+
+ACC_NODES = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
+# Firmware channel name -> plant amplifier/encoder channel: the wiring, by name, from the
+# plant's own numbering (the firmware's axis order is cm.AXES; the assembly never relies on
+# the two being the same).
+AXIS_INDEX = {**{name: i for i, name in enumerate(JOINT_NAMES)}, "spindle": SPINDLE}
 
 
 @dataclass(frozen=True)
@@ -36,6 +51,11 @@ class BusConfig:
     tx_queue_len: int = 32
     name: str = "can0"
 
+    def __post_init__(self) -> None:
+        bit_time_ns(self.bitrate)  # the one bitrate rule; its message starts "bitrate"
+        if self.tx_queue_len < 1:
+            raise ValueError(f"tx_queue_len: must be at least 1, got {self.tx_queue_len}")
+
 
 @dataclass(frozen=True)
 class PcSection:
@@ -45,6 +65,11 @@ class PcSection:
         period_ns=18_200_000, ppm=30.0, phase_ns=0, boot_ns=2_000_000))
     rt: RtTimerConfig = field(default_factory=RtTimerConfig)
     firmware: PcConfig = field(default_factory=PcConfig)
+
+    def __post_init__(self) -> None:
+        if self.rt.compute_ns >= self.clock.period_ns:
+            raise ValueError("rt.compute_ns: must be shorter than the RT period clock.period_ns "
+                             "(a longer loop is an overrun fault, not a configuration)")
 
 
 @dataclass(frozen=True)
@@ -73,6 +98,11 @@ class SpSection:
     adc: AdcConfig = field(default_factory=AdcConfig)
     firmware: SafetyConfig = field(default_factory=SafetyConfig)
 
+    def __post_init__(self) -> None:
+        if self.adc.conversion_ns >= self.clock.period_ns:
+            raise ValueError("adc.conversion_ns: must be shorter than the A/D period "
+                             "clock.period_ns")
+
 
 @dataclass(frozen=True)
 class AxisTuning:
@@ -82,6 +112,11 @@ class AxisTuning:
     damping: float = 1.0
     ferr_limit: float = 0.02  # rad or m
     v_max: float = 1.5  # rad/s or m/s
+
+    def __post_init__(self) -> None:
+        for name in ("bandwidth_hz", "damping", "ferr_limit", "v_max"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -104,6 +139,10 @@ class ProbeConfig:
 
     truth_every_ticks: int = 4  # plant ground truth, every N servo ticks of ACC1 (250 Hz)
 
+    def __post_init__(self) -> None:
+        if self.truth_every_ticks < 1:
+            raise ValueError(f"truth_every_ticks: must be >= 1, got {self.truth_every_ticks}")
+
 
 @dataclass(frozen=True)
 class SystemConfig:
@@ -120,55 +159,113 @@ class SystemConfig:
     plant: PlantConfig = field(default_factory=PlantConfig)
     mill: MillSettings = field(default_factory=MillSettings)  # the `mill` verb's settings
 
-    def validate(self) -> None:
-        """Cross-field checks; ValueError naming the key."""
-        try:
-            bit_time_ns(self.bus.bitrate)
-        except ValueError as exc:
-            raise ValueError(f"bus.{exc}") from None
-        for name, clk in [("pc.clock", self.pc.clock), ("sp.clock", self.sp.clock)] + [
-                (f"acc.{i}.clock", a.clock) for i, a in enumerate(self.acc)]:
-            if clk.period_ns <= 0:
-                raise ValueError(f"{name}.period_ns: must be positive")
-            if not -1000.0 <= clk.ppm <= 1000.0:
-                raise ValueError(f"{name}.ppm: {clk.ppm} is not a crystal's error (|ppm| <= 1000)")
-            if clk.phase_ns < 0 or clk.boot_ns < 0:
-                raise ValueError(f"{name}: phase_ns and boot_ns must be >= 0")
-        if self.sp.adc.bits not in range(8, 25):
-            raise ValueError("sp.adc.bits: 8..24")
-        nonneg = {
-            "pc.rt.latency_min_ns": self.pc.rt.latency_min_ns,
-            "pc.rt.latency_std_ns": self.pc.rt.latency_std_ns,
-            "pc.rt.compute_ns": self.pc.rt.compute_ns,
-            "sp.adc.conversion_ns": self.sp.adc.conversion_ns,
-            "relay.close_delay_ns": self.relay.close_delay_ns,
-            "relay.open_delay_ns": self.relay.open_delay_ns,
-            "dpm.sp_access_ns": self.dpm.sp_access_ns,
-            "dpm.pc_access_ns": self.dpm.pc_access_ns,
-        }
-        for key, value in nonneg.items():
-            if value < 0:
-                raise ValueError(f"{key}: must be >= 0, got {value}")
-        if self.pc.rt.compute_ns >= self.pc.clock.period_ns:
-            raise ValueError("pc.rt.compute_ns: must be shorter than the RT period "
-                             "(a longer loop is an overrun fault, not a configuration)")
-        if not self.sp.adc.range_v > 0:
-            raise ValueError(f"sp.adc.range_v: must be > 0, got {self.sp.adc.range_v}")
-        if self.sp.adc.conversion_ns >= self.sp.clock.period_ns:
-            raise ValueError("sp.adc.conversion_ns: must be shorter than the A/D period")
-        for i, a in enumerate(self.acc):
-            if a.hw.dac_bits not in range(8, 25) or not a.hw.dac_volts > 0:
-                raise ValueError(f"acc.{i}.hw: dac_bits 8..24 and dac_volts > 0")
-        from firmware.dpm_map import MAP, N_SEMAPHORES
+    # Keys of the tree that cannot be set, and why; harness.config refuses them with the reason
+    # (`*` stands for any index).
+    # The firmware's nominal robot model is the robot as built to drawing (`plant`; a true
+    # robot that differs from it is `plant.errors`), its converter and timer settings are the
+    # hardware's, its node IDs are the CAN matrix's.  The tree always holds the values the
+    # firmware uses (derived in __post_init__), so a summary shows what ran.
+    UNSETTABLE: ClassVar[dict[str, str]] = {
+        "pc.firmware.period_ns": "derived from pc.clock.period_ns (the RT timer); set that",
+        "pc.firmware.kin.l1_m": "derived from plant.geometry.l1_m; a true link that differs "
+                                "from the firmware's model is plant.errors.l1_m",
+        "pc.firmware.kin.l2_m": "derived from plant.geometry.l2_m; a true link that differs "
+                                "from the firmware's model is plant.errors.l2_m",
+        "pc.firmware.kin.tool_offset_m": "derived from the offset of plant.initial_tool; a true "
+                                         "offset that differs is plant.errors.tool_offset_m",
+        "pc.firmware.kin.z_sag_m": "derived from plant.joints.2 (gravity mass, stiffness) and "
+                                   "plant.gravity_mps2",
+        "pc.firmware.force.sensor_offset_m": "derived from plant.geometry.sensor_offset_m",
+        "pc.firmware.force.probe_radius_m": "derived from the radius of plant tool ball_probe",
+        "pc.firmware.force.gravity_mps2": "derived from plant.gravity_mps2",
+        "pc.firmware.tool_name": "derived from plant.initial_tool (the tool mounted at boot)",
+        "pc.firmware.joint_limits": "derived from plant.joints.N.lower_limit and upper_limit",
+        "pc.firmware.node_id": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "pc.firmware.acc_nodes": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "pc.firmware.sp_node": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "sp.firmware.node_id": "fixed by the CAN matrix (firmware/canmatrix.py)",
+        "sp.firmware.ad_bits": "derived from sp.adc.bits (the converter); set that",
+        "sp.firmware.ad_range_v": "derived from sp.adc.range_v (the converter); set that",
+        "sp.firmware.force_gain": "derived from plant.sensor.volts_per_unit (the sensor's "
+                                  "calibration sheet); sp.firmware.force_offset_v is settable",
+        "sp.firmware.redundant_counts_per_unit": "derived from plant.joints.N (the redundant "
+                                                 "encoders and gearing)",
+        # The robot's kinematic structure (SCARA with a prismatic Z; the wiring is by name).
+        "plant.joints.*.name": "fixed: the joints of the SCARA are theta1 theta2 z roll pitch",
+        "plant.joints.*.prismatic": "fixed: Z is the one prismatic joint of the SCARA",
+        "plant.tools.*.name": "fixed: verbs and scenarios pick tools by these names "
+                              "(the PC's probe radius is the ball_probe's)",
+    }
 
-        end = max(addr + n for addr, n, *_ in MAP)
-        if self.dpm.words < end or self.dpm.semaphores < N_SEMAPHORES:
-            raise ValueError(f"dpm: the map needs words >= {end} and semaphores >= "
-                             f"{N_SEMAPHORES}")
-        if self.probes.truth_every_ticks < 1:
-            raise ValueError("probes.truth_every_ticks: must be >= 1")
-        for f in fields(self.servo):
-            t = getattr(self.servo, f.name)
-            if t.bandwidth_hz <= 0 or t.damping <= 0 or t.ferr_limit <= 0 or t.v_max <= 0:
-                raise ValueError(f"servo.{f.name}: bandwidth_hz, damping, ferr_limit, v_max > 0")
-        self.plant.validate()
+    def __post_init__(self) -> None:
+        # Each section validates itself; here only the derivation of the firmware's hardware
+        # and nominal-model numbers (see UNSETTABLE), recomputed on every replace.
+        p = self.plant
+        by_name = {j.name: j for j in p.joints}
+        joints = [by_name[name] for name in cm.AXES]  # the firmware's axis order, by name
+        tool = p.tool(p.initial_tool)
+        x, y, z = tool.offset_m
+        zj = by_name["z"]
+        kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
+                              tool_offset_m=(x, y, z), elbow=self.pc.firmware.kin.elbow,
+                              z_sag_m=zj.gravity_mass_kg * p.gravity_mps2 / zj.stiffness)
+        try:
+            force = replace(self.pc.firmware.force, sensor_offset_m=p.geometry.sensor_offset_m,
+                            probe_radius_m=p.tool("ball_probe").radius_m,
+                            gravity_mps2=p.gravity_mps2)
+            pc_fw = replace(self.pc.firmware, period_ns=self.pc.clock.period_ns, kin=kin,
+                            force=force, tool_name=p.initial_tool,
+                            joint_limits=tuple((j.lower_limit, j.upper_limit) for j in joints))
+        except ValueError as exc:
+            raise ValueError(self._derived_error("pc.firmware", exc)) from None
+        if not all(p.sensor.volts_per_unit):
+            raise ValueError("plant.sensor.volts_per_unit: must be non-zero "
+                             "(sp.firmware.force_gain is its inverse)")
+        try:
+            sp_fw = replace(self.sp.firmware, ad_bits=self.sp.adc.bits,
+                            ad_range_v=self.sp.adc.range_v,
+                            force_gain=tuple(1.0 / v for v in p.sensor.volts_per_unit),
+                            redundant_counts_per_unit=tuple(j.output_counts_per_unit
+                                                            for j in joints))
+        except ValueError as exc:
+            raise ValueError(self._derived_error("sp.firmware", exc)) from None
+        object.__setattr__(self, "pc", replace(self.pc, firmware=pc_fw))
+        object.__setattr__(self, "sp", replace(self.sp, firmware=sp_fw))
+        for i in range(len(ACC_NODES)):
+            self.acc_firmware(i)  # a plant number the ACC firmware cannot use fails here
+
+    def _derived_error(self, section: str, exc: Exception) -> str:
+        """A derived value the firmware refuses: name the key it came from."""
+        text = str(exc)
+        field = text.split(":")[0].split(",")[0].strip()
+        why = self.UNSETTABLE.get(f"{section}.{field}", "derived from other keys")
+        return f"{section}.{text} ({why})"
+
+    def acc_firmware(self, index: int) -> AccConfig:
+        """ACC `index`'s firmware configuration: nominal joint numbers from the plant, tuning
+        from `servo`, timing from the clocks."""
+        node = ACC_NODES[index]
+        p = self.plant
+        chans = []
+        for name, kind in cm.ACC_CHANNELS[node]:
+            if kind == "rpm":
+                chans.append(AccChannelConfig(name, kind, counts_per_unit=0.0,
+                                              torque_per_volt=p.spindle.rpm_per_volt))
+                continue
+            j = p.joints[AXIS_INDEX[name]]
+            t = self.servo.axis(name)
+            try:
+                chans.append(AccChannelConfig(
+                    name, kind, counts_per_unit=j.motor_counts_per_unit,
+                    torque_per_volt=j.output_torque_per_volt, inertia=j.nominal_inertia,
+                    gravity_load=p.gravity_loads[AXIS_INDEX[name]], limit_min=j.lower_limit,
+                    limit_max=j.upper_limit, ferr_limit=t.ferr_limit, v_max=t.v_max,
+                    bandwidth_hz=t.bandwidth_hz, damping=t.damping))
+            except ValueError as exc:
+                raise ValueError(f"plant.joints.{AXIS_INDEX[name]}: the ACC firmware's "
+                                 f"nominal numbers follow from this joint ({exc})") from None
+        sec = self.acc[index]
+        return AccConfig(node_id=node, channels=(chans[0], chans[1]),
+                         servo_period_ns=sec.clock.period_ns,
+                         pc_period_ns=self.pc.clock.period_ns,
+                         dac_volts=sec.hw.dac_volts, dac_bits=sec.hw.dac_bits)

@@ -6,7 +6,7 @@ and seed give the same event schedule and the same trace bytes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import simpy
@@ -16,20 +16,15 @@ from emulator.boards.base import PlantClock
 from emulator.boards.pc import PcBoard
 from emulator.boards.safety import SafetyBoard
 from emulator.can.bus import CanBus
-from emulator.config import SystemConfig
+from emulator.config import ACC_NODES, AXIS_INDEX, SystemConfig
 from emulator.dpm import DualPortMemory
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
 from firmware import canmatrix as cm
-from firmware.acc import AccChannelConfig, AccConfig, AccFirmware
-from firmware.kinematics import KinematicParams
-from firmware.pc import PcConfig, PcFirmware
-from firmware.safety import SafetyConfig, SafetyFirmware
+from firmware.acc import AccFirmware
+from firmware.pc import PcFirmware
+from firmware.safety import SafetyFirmware
 from plant import Plant
-from plant.config import PlantConfig
-
-ACC_NODES = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
-AXIS_INDEX = {"theta1": 0, "theta2": 1, "z": 2, "roll": 3, "pitch": 4, "spindle": 5}
 
 # Order in which the run's seed is split; append only, so old seeds keep their streams.
 STREAMS = ("plant", "pc_rt", "faults", "scenario")
@@ -53,10 +48,6 @@ class System:
     probes: ProbeRecorder
     rngs: dict[str, np.random.Generator]
 
-    @property
-    def boards(self) -> tuple:
-        return (self.pc, *self.accs, self.sp)
-
     def run(self, until_ns: int) -> None:
         """Advance simulated time to `until_ns`."""
         self.env.run(until=until_ns)
@@ -66,57 +57,9 @@ class System:
         return self.plant_clock.sync().truth()
 
 
-# -- firmware configuration derived from the plant's nominal (drawing) numbers ----------------
-def acc_firmware_config(cfg: SystemConfig, index: int) -> AccConfig:
-    """ACC firmware configuration: nominal joint numbers from the plant, tuning from `servo`."""
-    node = ACC_NODES[index]
-    p: PlantConfig = cfg.plant
-    chans = []
-    for name, kind in cm.ACC_CHANNELS[node]:
-        if kind == "rpm":
-            chans.append(AccChannelConfig(name, kind, counts_per_unit=0.0,
-                                          torque_per_volt=p.spindle.rpm_per_volt))
-            continue
-        j = p.joints[AXIS_INDEX[name]]
-        t = cfg.servo.axis(name)
-        chans.append(AccChannelConfig(
-            name, kind, counts_per_unit=j.motor_counts_per_unit,
-            torque_per_volt=j.output_torque_per_volt, inertia=j.nominal_inertia,
-            gravity_load=p.gravity_loads[AXIS_INDEX[name]],
-            limit_min=j.lower_limit, limit_max=j.upper_limit,
-            ferr_limit=t.ferr_limit, v_max=t.v_max, bandwidth_hz=t.bandwidth_hz,
-            damping=t.damping))
-    sec = cfg.acc[index]
-    return AccConfig(node_id=node, channels=(chans[0], chans[1]),
-                     servo_period_ns=sec.clock.period_ns, pc_period_ns=cfg.pc.clock.period_ns,
-                     dac_volts=sec.hw.dac_volts, dac_bits=sec.hw.dac_bits)
-
-
-def safety_firmware_config(cfg: SystemConfig) -> SafetyConfig:
-    p = cfg.plant
-    return replace(cfg.sp.firmware, ad_bits=cfg.sp.adc.bits, ad_range_v=cfg.sp.adc.range_v,
-                   force_gain=tuple(1.0 / v for v in p.sensor.volts_per_unit),
-                   redundant_counts_per_unit=tuple(j.output_counts_per_unit for j in p.joints))
-
-
-def pc_firmware_config(cfg: SystemConfig) -> PcConfig:
-    p = cfg.plant
-    tool = p.tool(p.initial_tool)
-    z = p.joints[2]
-    kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
-                          tool_offset_m=tuple(tool.offset_m), elbow=1,
-                          z_sag_m=z.gravity_mass_kg * p.gravity_mps2 / z.stiffness)
-    force = replace(cfg.pc.firmware.force, sensor_offset_m=p.geometry.sensor_offset_m,
-                    probe_radius_m=p.tool("ball_probe").radius_m, gravity_mps2=p.gravity_mps2)
-    return replace(cfg.pc.firmware, period_ns=cfg.pc.clock.period_ns, kin=kin, force=force,
-                   tool_name=p.initial_tool,
-                   joint_limits=tuple((j.lower_limit, j.upper_limit) for j in p.joints))
-
-
 # -- assembly -------------------------------------------------------------------------------
 def build_system(cfg: SystemConfig, seed: int) -> System:
     """Wire a system from `cfg`; randomness from `seed` only."""
-    cfg.validate()
     seq = np.random.SeedSequence(seed)
     children = seq.spawn(len(STREAMS))
     rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, children, strict=True)}
@@ -133,7 +76,7 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
 
     relay = MotorPowerRelay(env, cfg.relay, rail,
                             lambda kind, d: events.add(env.now, "relay", kind, d))
-    common = dict(bus=bus, events=events, probes=probes)
+    common = dict(bus=bus, events=events, probes=probes, tx_queue_len=cfg.bus.tx_queue_len)
     pc = PcBoard(env, "PC", cfg.pc.clock, dpm=dpm.port("PC", cfg.dpm.pc_access_ns),
                  rt=cfg.pc.rt, rng=rngs["pc_rt"], **common)
     accs = tuple(
@@ -146,10 +89,11 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
     system = System(cfg, env, bus, plant, pclock, dpm, relay, pc, accs, sp, events, probes,
                     rngs)
 
-    pc.start(PcFirmware(pc_firmware_config(cfg), pc))
+    # The tree already holds the firmware's derived numbers (SystemConfig.UNSETTABLE).
+    pc.start(PcFirmware(cfg.pc.firmware, pc))
     for i, acc in enumerate(accs):
-        acc.start(AccFirmware(acc_firmware_config(cfg, i), acc))
-    sp.start(SafetyFirmware(safety_firmware_config(cfg), sp))
+        acc.start(AccFirmware(cfg.acc_firmware(i), acc))
+    sp.start(SafetyFirmware(cfg.sp.firmware, sp))
     _install_truth_probe(system)
     return system
 

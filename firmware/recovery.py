@@ -60,13 +60,17 @@ class RecoveryConfig:
     spinup_s: float = 0.5  # cutter spin-up before cutting resumes
 
     def __post_init__(self) -> None:
-        if not (self.backoff_speed_m_s > 0 and self.backoff_max_m > 0
-                and self.return_speed_m_s > 0):
-            raise ValueError("recovery speeds and backoff_max_m must be > 0")
+        # Each message starts with the field's name (the configuration prefixes its section).
+        for name in ("backoff_speed_m_s", "backoff_max_m", "return_speed_m_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0")
         if not 0.0 < self.release_fraction < 1.0:
-            raise ValueError("recovery.release_fraction must be in (0, 1)")
-        if self.handshake_ticks < 1 or self.resume_ramp_s < 0 or self.spinup_s < 0:
-            raise ValueError("recovery: handshake_ticks >= 1, resume_ramp_s and spinup_s >= 0")
+            raise ValueError("release_fraction: must be in (0, 1)")
+        if self.handshake_ticks < 1:
+            raise ValueError("handshake_ticks: must be >= 1")
+        for name in ("resume_ramp_s", "spinup_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be >= 0")
 
 
 @dataclass(frozen=True)

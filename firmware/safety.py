@@ -120,15 +120,11 @@ class SafetyConfig:
         if min(self.enc_window_syncs) < 1 or self.acc_silent_syncs < 1:
             raise ValueError("enc_window_syncs and acc_silent_syncs must be >= 1")
         if self.stop_threshold_n <= self.pause_threshold_default_n:
-            raise ValueError("the stop threshold must be higher than the pause threshold")
+            raise ValueError("stop_threshold_n: must be higher than pause_threshold_default_n")
 
 
 def _w16(v: int) -> int:
     return v & 0xFFFF
-
-
-def _s16(v: int) -> int:
-    return v - 0x10000 if v & 0x8000 else v
 
 
 class SafetyFirmware:

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import time
 import traceback
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,6 +96,24 @@ def scenario_params(cls: type[Scenario], overrides: dict[str, Any]) -> Any:
     return apply_overrides(root(cls.Params()), overrides).scenario
 
 
+PROBE_SPOOL = ".probes"  # in the output directory while a run lasts
+PROBE_FLUSH_NS = 10 * NS_PER_S
+
+
+def stream_probes(system: System, spool: Path, every_ns: int = PROBE_FLUSH_NS) -> None:
+    """Move the probes' samples to `spool` every `every_ns` of simulated time, so that memory
+    stays flat however long the run (the trace writers stream already)."""
+    system.probes.spool_to(spool)
+    env = system.env
+
+    def flusher() -> Generator[simpy.Event, None, None]:
+        while True:
+            yield env.timeout(every_ns)
+            system.probes.flush(env._now)
+
+    env.process(flusher())
+
+
 def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     """The scenario object and the validated configuration tree of a run."""
     system_over, scen_over = split_overrides(dict(spec.overrides))
@@ -102,7 +122,6 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     cfg = scenario.configure(SystemConfig())
     cfg = apply_overrides(cfg, system_over)
     try:
-        cfg.validate()
         scenario.check(cfg)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
@@ -161,6 +180,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     session = None
     try:
         system = build_system(cfg, spec.seed)
+        if out_dir is not None:
+            stream_probes(system, out_dir / PROBE_SPOOL)
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
@@ -236,6 +257,9 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
 
                 files.update(plot_run(system, out_dir))
                 files.update(scenario.plots(system, out_dir))
+        if out_dir is not None:
+            system.probes.close()
+            shutil.rmtree(out_dir / PROBE_SPOOL, ignore_errors=True)
     records = tuple(r.as_json() for r in injector.records) if injector else ()
     result = RunResult(spec, outcome, sim_s, wall, events, metrics, error, files, records,
                        error_tb)

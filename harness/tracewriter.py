@@ -18,14 +18,13 @@ from __future__ import annotations
 import math
 from datetime import UTC, datetime
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import can
 from can.io.generic import MessageWriter, TextIOMessageWriter
 
 from harness.errors import UsageError
-from harness.pcap import CAN_ERR_BUSERROR, CAN_ERR_FLAG, CAN_ERR_MASK, PcapWriter
+from harness.pcap import CAN_ERR_BUSERROR, CAN_ERR_FLAG, CAN_ERR_MASK
 
 SUPPORTED = (".log", ".asc", ".blf", ".csv", ".pcap")
 
@@ -114,14 +113,7 @@ def _open(path: Path, suffix: str, **kwargs: Any) -> MessageWriter:
         return CandumpLogWriter(path, **kwargs)
     if suffix == ".asc":
         return WholeSecondASCWriter(path, **kwargs)
-    try:
-        return can.Logger(path, **kwargs)
-    except ValueError:
-        if suffix != ".pcap":
-            raise
-        # The entry point is only visible once the package is installed (pip install -e .);
-        # the class is ours either way.
-        return PcapWriter(path, **kwargs)
+    return can.Logger(path, **kwargs)  # .pcap: harness.pcap registers its writer
 
 
 class TraceWriter:
@@ -157,6 +149,5 @@ class TraceWriter:
     def __enter__(self) -> TraceWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(self, *_exc_info: object) -> None:
         self.close()

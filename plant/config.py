@@ -349,12 +349,15 @@ class PlantConfig:
                 raise ValueError(f"joints.{j.name}: prismatic joint needs screw_lead_m > 0")
             if not j.lower_limit < j.upper_limit:
                 raise ValueError(f"joints.{j.name}: lower_limit < upper_limit")
+            if not j.output_inertia > 0:
+                raise ValueError(f"joints.{j.name}: output_inertia must be > 0")
             # Stability of the explicit spring term in the symplectic step: the motor-vs-link
             # mode (reduced inertia) must satisfy omega * h well below 2.
             mu = 1.0 / (1.0 / j.reflected_motor_inertia + 1.0 / j.output_inertia)
             omega = math.sqrt(j.stiffness / mu)
             if omega * self.max_step_s > 0.6:
-                raise ValueError(f"joints.{j.name}: stiffness too high for max_step_s "
+                raise ValueError(f"joints.{j.name}: stiffness too high for output_inertia, "
+                                 "motor inertia and max_step_s "
                                  f"(omega*h = {omega * self.max_step_s:.2f} > 0.6)")
 
     def joint(self, name: str) -> JointSpec:

@@ -143,12 +143,11 @@ def test_z_feed_forward_follows_the_configured_gravity() -> None:
     """With gravity set to Mars's, the ACC firmware's Z feed-forward is the moving mass times
     that gravity, and it holds the plant's quill still (the weight has one source)."""
     from emulator.config import SystemConfig
-    from emulator.system import acc_firmware_config
     from harness.config import apply_overrides
 
     g_mars = 3.71
     cfg = apply_overrides(SystemConfig(), {"plant.gravity_mps2": str(g_mars)})
-    chans = [c for i in range(3) for c in acc_firmware_config(cfg, i).channels]
+    chans = [c for i in range(3) for c in cfg.acc_firmware(i).channels]
     z_chan = next(c for c in chans if c.name == "z")
     weight_n = 6.0 * g_mars                       # the Z mass of the drawing, at that gravity
     assert math.isclose(z_chan.gravity_load, weight_n)

@@ -23,7 +23,7 @@ def test_scenario_settings_reach_the_scenario() -> None:
 
 
 @pytest.mark.parametrize(("key", "value", "message"), [
-    ("scenario.recovery", "4", "scenario.recovery: recovery must be one of 1, 2, 3"),
+    ("scenario.recovery", "4", "scenario.recovery must be one of 1, 2, 3"),
     ("scenario.rigid", "maybe", "scenario.rigid: expected true or false"),
     ("scenario.nope", "1", "scenario.nope: no key 'nope' in scenario"),
 ])

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-NS_PER_S = 1_000_000_000
+from emulator.clock import NS_PER_S
+
 MIN_BITRATE = 10_000  # ISO 11898-1 classic CAN: 10 kbit/s ..
 MAX_BITRATE = 1_000_000  # .. 1 Mbit/s
 

@@ -22,9 +22,10 @@ import simpy
 from simpy.core import NORMAL
 from simpy.events import Event
 
+from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.sched import call_later
 
-from .bitrate import NS_PER_S, bit_time_ns
+from .bitrate import bit_time_ns
 from .controller import (
     BUS_OFF,
     ERROR_ACTIVE,
@@ -56,9 +57,6 @@ from .socketcan import (
     PROT_TYPE_OF_KIND,
 )
 from .verdicts import BitError
-
-DEFAULT_EPOCH_NS = 1_767_225_600 * NS_PER_S  # 2026-01-01T00:00:00Z
-
 
 ARB_PRIORITY = 2
 """SimPy priority of the arbitration event: after NORMAL, see the module docstring."""

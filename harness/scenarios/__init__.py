@@ -11,7 +11,7 @@ from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
 _BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill", "harness.scenarios.full",
-                    "harness.scenarios.obstacle", "harness.scenarios.jog",
+                    "harness.scenarios.obstacle", "harness.scenarios.jog", "harness.scenarios.loop",
                     "harness.scenarios.point_of_contact", "harness.scenarios.cylinder_centre",
                     "harness.scenarios.calibration", "harness.scenarios.pin_registration",
                     "harness.scenarios.guide", "harness.scenarios.fcomply_contact")
