@@ -167,6 +167,11 @@ class SystemConfig:
                                 "from the firmware's model is plant.errors.l2_m",
         "pc.firmware.kin.tool_offset_m": "derived from the offset of plant.initial_tool; a true "
                                          "offset that differs is plant.errors.tool_offset_m",
+        "pc.firmware.kin.z_sag_m": "derived from plant.joints.2 (gravity mass, stiffness) and "
+                                   "plant.gravity_mps2",
+        "pc.firmware.force.sensor_offset_m": "derived from plant.geometry.sensor_offset_m",
+        "pc.firmware.force.probe_radius_m": "derived from the radius of plant tool ball_probe",
+        "pc.firmware.force.gravity_mps2": "derived from plant.gravity_mps2",
         "pc.firmware.joint_limits": "derived from plant.joints.N.lower_limit and upper_limit",
         "pc.firmware.node_id": "fixed by the CAN matrix (firmware/canmatrix.py)",
         "pc.firmware.acc_nodes": "fixed by the CAN matrix (firmware/canmatrix.py)",
@@ -191,9 +196,15 @@ class SystemConfig:
         joints = [by_name[name] for name in cm.AXES]  # the firmware's axis order, by name
         tool = p.tool(p.initial_tool)
         x, y, z = tool.offset_m
+        zj = by_name["z"]
         kin = KinematicParams(l1_m=p.geometry.l1_m, l2_m=p.geometry.l2_m,
-                              tool_offset_m=(x, y, z), elbow=self.pc.firmware.kin.elbow)
+                              tool_offset_m=(x, y, z), elbow=self.pc.firmware.kin.elbow,
+                              z_sag_m=zj.gravity_mass_kg * p.gravity_mps2 / zj.stiffness)
+        force = replace(self.pc.firmware.force, sensor_offset_m=p.geometry.sensor_offset_m,
+                        probe_radius_m=p.tool("ball_probe").radius_m,
+                        gravity_mps2=p.gravity_mps2)
         pc_fw = replace(self.pc.firmware, period_ns=self.pc.clock.period_ns, kin=kin,
+                        force=force,
                         joint_limits=tuple((j.lower_limit, j.upper_limit) for j in joints))
         sp_fw = replace(self.sp.firmware, ad_bits=self.sp.adc.bits,
                         ad_range_v=self.sp.adc.range_v,

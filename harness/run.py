@@ -98,9 +98,16 @@ def stream_probes(system: System, spool: Path, every_ns: int = PROBE_FLUSH_NS) -
 
 def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     """The scenario object and the validated configuration tree of a run."""
-    scenario = get_scenario(spec.scenario)()
+    cls = get_scenario(spec.scenario)
+    mine = {k: v for k, v in spec.overrides if k.startswith("scenario.")}
+    try:
+        params = apply_overrides(cls.Params(), {k[len("scenario."):]: v
+                                                for k, v in mine.items()})
+    except UsageError as exc:
+        raise UsageError(f"scenario.{exc}") from None
+    scenario = cls(params)
     cfg = scenario.configure(SystemConfig())
-    cfg = apply_overrides(cfg, dict(spec.overrides))  # validated section by section
+    cfg = apply_overrides(cfg, {k: v for k, v in spec.overrides if k not in mine})
     check_faults(scenario, spec)
     return scenario, cfg
 
