@@ -21,11 +21,12 @@ from typing import ClassVar
 
 from emulator.boards.acc import AccBoardConfig
 from emulator.boards.base import ClockConfig
-from emulator.boards.pc import RtTimerConfig
 from emulator.boards.safety import AdcConfig
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
+from emulator.timing import RtTimerConfig
+from emulator.traffic import TrafficConfig
 from firmware import canmatrix as cm
 from firmware.kinematics import KinematicParams
 from firmware.pc import PcConfig
@@ -151,6 +152,7 @@ class SystemConfig:
     relay: RelayConfig = field(default_factory=RelayConfig)
     servo: ServoTuning = field(default_factory=ServoTuning)
     probes: ProbeConfig = field(default_factory=ProbeConfig)
+    traffic: TrafficConfig = field(default_factory=TrafficConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
 
     # Keys of the tree that cannot be set, and why; harness.config refuses them with the reason
@@ -186,6 +188,8 @@ class SystemConfig:
         # The robot's kinematic structure (SCARA with a prismatic Z; the wiring is by name).
         "plant.joints.*.name": "fixed: the joints of the SCARA are theta1 theta2 z roll pitch",
         "plant.joints.*.prismatic": "fixed: Z is the one prismatic joint of the SCARA",
+        "plant.tools.*.name": "fixed: verbs and scenarios pick tools by these names "
+                              "(the PC's probe radius is the ball_probe's)",
     }
 
     def __post_init__(self) -> None:

@@ -20,6 +20,7 @@ from emulator.config import SystemConfig
 from emulator.dpm import DualPortMemory
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
+from emulator.traffic import TrafficNode, attach_traffic
 from firmware import canmatrix as cm
 from firmware.acc import AccChannelConfig, AccConfig, AccFirmware
 from firmware.pc import PcFirmware
@@ -33,7 +34,7 @@ ACC_NODES = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
 AXIS_INDEX = {**{name: i for i, name in enumerate(JOINT_NAMES)}, "spindle": SPINDLE}
 
 # Order in which the run's seed is split; append only, so old seeds keep their streams.
-STREAMS = ("plant", "pc_rt", "faults", "scenario")
+STREAMS = ("plant", "pc_rt", "faults", "scenario", "pc_compute", "traffic")
 
 
 @dataclass
@@ -53,6 +54,7 @@ class System:
     events: EventLog
     probes: ProbeRecorder
     rngs: dict[str, np.random.Generator]
+    traffic: tuple[TrafficNode, ...] = ()
 
     def run(self, until_ns: int) -> None:
         """Advance simulated time to `until_ns`."""
@@ -109,7 +111,8 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
                             lambda kind, d: events.add(env.now, "relay", kind, d))
     common = dict(bus=bus, events=events, probes=probes, tx_queue_len=cfg.bus.tx_queue_len)
     pc = PcBoard(env, "PC", cfg.pc.clock, dpm=dpm.port("PC", cfg.dpm.pc_access_ns),
-                 rt=cfg.pc.rt, rng=rngs["pc_rt"], **common)
+                 rt=cfg.pc.rt, rng=rngs["pc_rt"], compute_rng=rngs["pc_compute"],
+                 **common)
     accs = tuple(
         AccBoard(env, cm.NODE_NAMES[node], cfg.acc[i].clock, plant=pclock,
                  axes=tuple(AXIS_INDEX[a] for a, _ in cm.ACC_CHANNELS[node]),
@@ -117,8 +120,10 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
         for i, node in enumerate(ACC_NODES))
     sp = SafetyBoard(env, "SP", cfg.sp.clock, plant=pclock, adc=cfg.sp.adc,
                      dpm=dpm.port("SP", cfg.dpm.sp_access_ns), relay=relay, **common)
+    # Extra traffic attaches after the robot's nodes: their controllers keep their indices.
+    traffic = attach_traffic(env, bus, cfg.traffic, rngs["traffic"])
     system = System(cfg, env, bus, plant, pclock, dpm, relay, pc, accs, sp, events, probes,
-                    rngs)
+                    rngs, traffic)
 
     # The tree already holds the firmware's derived numbers (SystemConfig.UNSETTABLE).
     pc.start(PcFirmware(cfg.pc.firmware, pc))

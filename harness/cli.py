@@ -19,6 +19,7 @@ COMMANDS: dict[str, str] = {
     "bench": "harness.commands.bench",
     "faults": "harness.commands.faults",
     "campaign": "harness.commands.campaign",
+    "jitter": "harness.commands.jitter",
 }
 
 

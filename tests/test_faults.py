@@ -125,7 +125,7 @@ def test_dac_offset_shifts_the_amplifier_input_by_its_volts():
     acc.write_dac(1, 1000)
     vpc = acc.hw.dac_volts / ((1 << (acc.hw.dac_bits - 1)) - 1)
     assert acc.dac_counts[1] == 1000 + round(1.5 / vpc)
-    assert system.plant._vraw[1] == pytest.approx((1000 + round(1.5 / vpc)) * vpc)
+    assert system.plant._drives._requested[1] == pytest.approx((1000 + round(1.5 / vpc)) * vpc)
 
 
 def test_adc_offset_shifts_the_counts_by_the_converters_gain():

@@ -35,10 +35,20 @@ SPECIAL: dict[str, Any] = {
     "plant.max_step_s": 2.5e-4,
     "plant.contact.newton_iterations": 6,
     "plant.tools.1.name": "burr",
+    "pc.rt.latency_model": "uniform",
+    "traffic.ids": [0x7F0],
+    "traffic.period_ns": [1_000_000],
+    "traffic.dlc": [8],
 }
 # Keys that need a companion setting to stay valid.
 COMPANION: dict[str, dict[str, Any]] = {
     "plant.tools.0.name": {"plant.initial_tool": "probe_b"},
+    # one extra-traffic source needs its identifier, period and payload size together
+    "traffic.ids": {"traffic.period_ns": "1000000", "traffic.dlc": "8"},
+    "traffic.period_ns": {"traffic.ids": "0x7F0", "traffic.dlc": "8"},
+    "traffic.dlc": {"traffic.ids": "0x7F0", "traffic.period_ns": "1000000"},
+    "traffic.jitter_ns": {"traffic.ids": "0x7F0", "traffic.period_ns": "1000000",
+                          "traffic.dlc": "8"},
 }
 
 
@@ -110,6 +120,11 @@ def _check_special(system: System, key: str, value: Any) -> bool:
         assert system.sp.dpm.access_ns == value
     elif key == "dpm.pc_access_ns":
         assert system.pc.dpm.access_ns == value
+    elif key.startswith("traffic."):
+        (node,) = system.traffic
+        leaf = {"ids": "can_id", "period_ns": "period_ns", "dlc": "dlc",
+                "jitter_ns": "jitter_ns"}[key.split(".")[1]]
+        assert getattr(node, leaf) == (value[0] if isinstance(value, list) else value)
     elif key.startswith("servo."):
         _, axis, leaf = key.split(".")
         assert getattr(_channel(system, axis), leaf) == value

@@ -1,10 +1,10 @@
-"""Industrial PC: the 18.2 ms real-time timer with interrupt latency, compute time and overrun,
-a CAN controller, a DPM port and the operator's pendant."""
+"""Industrial PC: the 18.2 ms real-time timer with interrupt latency, compute time and overrun
+(the timing models are in `emulator.timing`), a CAN controller, a DPM port and the operator's
+pendant."""
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -12,37 +12,19 @@ import numpy as np
 from emulator.boards.base import Board, DpmHalMixin
 from emulator.can.frame import Frame
 from emulator.dpm import DpmPort
+from emulator.timing import RtTimerConfig, RtTiming
 from firmware.canmatrix import SYNC_ID
-
-
-@dataclass(frozen=True)
-class RtTimerConfig:
-    """Real-time loop timing of the PC.
-
-    Each tick's interrupt latency is drawn from a half-normal of scale `latency_std_ns` plus
-    `latency_min_ns`.  The handler's frames leave the CPU at tick + latency + `compute_ns`
-    except SYNC, which the timer ISR writes first.  A tick that arrives while the previous
-    computation is still running waits for it (an overrun, reported)."""
-
-    latency_min_ns: int = 5_000
-    latency_std_ns: int = 20_000
-    compute_ns: int = 1_500_000
-
-    def __post_init__(self) -> None:
-        for name in ("latency_min_ns", "latency_std_ns", "compute_ns"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
 
 
 class PcBoard(DpmHalMixin, Board):
     """Implements `firmware.hal.PcHal`."""
 
     def __init__(self, *args, dpm: DpmPort, rt: RtTimerConfig, rng: np.random.Generator,
-                 **kwargs) -> None:
+                 compute_rng: np.random.Generator, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.dpm = dpm
         self.rt = rt
-        self._rng = rng
+        self.timing = RtTiming(rt, rng, compute_rng)  # latency and compute draws
         self.pendant: deque[Any] = deque()
         self._in_tick = False
         self._held: list[Frame] = []
@@ -52,9 +34,7 @@ class PcBoard(DpmHalMixin, Board):
         self.tx_dropped = 0
 
     def tick_time(self, n: int) -> int:
-        t = self.osc.tick_time(n) + self.rt.latency_min_ns
-        if self.rt.latency_std_ns:
-            t += int(abs(self._rng.normal(0.0, self.rt.latency_std_ns)))
+        t = self.osc.tick_time(n) + self.timing.latency_ns(n)
         if t < self._busy_until:
             self.overruns += 1
             self.report("rt_overrun", late_ns=self._busy_until - t)
@@ -62,7 +42,7 @@ class PcBoard(DpmHalMixin, Board):
         return t
 
     def on_timer(self) -> None:
-        compute = self.rt.compute_ns + self.extra_compute_ns
+        compute = self.timing.compute_ns() + self.extra_compute_ns
         self._busy_until = self.env.now + compute
         self._in_tick = True
         try:

@@ -129,7 +129,7 @@ def axis_node_channel(axis: str) -> tuple[int, int]:
 
 
 def board(system: Any, name: str) -> Any:
-    return next(b for b in system.boards if b.name == name)
+    return next(b for b in (system.pc, *system.accs, system.sp) if b.name == name)
 
 
 def axis_index(axis: str) -> int:

@@ -11,7 +11,7 @@ from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
 _BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.jog",
-                    "harness.scenarios.point_of_contact")
+                    "harness.scenarios.point_of_contact", "harness.scenarios.contact_hold")
 _loaded = False
 
 

@@ -1,0 +1,154 @@
+"""Jitter-study files (TOML) and the plan they expand to.
+
+    name = "rt-jitter"                # optional, for reports
+    scenario = "contact-hold"
+    seeds = [0, 1]                    # or { start = 0, count = 2 }; default [0]
+    max_sim_s = 60.0                  # optional budget per run
+    [set]                             # overrides of every run (configuration or scenario.*)
+    "pc.rt.latency_model" = "uniform"
+
+    [[sweep]]                         # one or two tables: the swept timing parameters
+    key = "pc.rt.latency_width_ns"    # any key of the configuration tree (--set syntax)
+    values = [0, 5e6, 10e6, 20e6]
+    label = "RT latency width"        # axis label of the figures
+    unit = "ms"                       # unit shown, and
+    scale = 1e-6                      # value * scale is shown in that unit
+
+The plan is the grid of the sweeps' values x seeds: one fault-free run per point and seed,
+each with a stable id (the campaign runner's), so a point's runs are replayable by their seed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from harness.campaign.plan import Campaign, PlannedRun, _seeds, run_id
+from harness.errors import UsageError
+from harness.run import RunSpec, configure
+from harness.scenario_file import _flatten
+from harness.scenarios import get as get_scenario
+
+_TOP = {"name", "description", "scenario", "seeds", "max_sim_s", "set", "sweep"}
+_SWEEP = {"key", "values", "label", "unit", "scale"}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One swept parameter: its key, values, and how figures show it (value * scale, unit)."""
+
+    key: str
+    values: tuple[Any, ...]
+    label: str
+    unit: str
+    scale: float
+
+    def shown(self, value: Any) -> float:
+        return float(value) * self.scale
+
+
+@dataclass(frozen=True)
+class Point:
+    """One grid point: its index, the swept values, and the planned runs (one per seed)."""
+
+    index: int
+    values: tuple[Any, ...]
+    runs: tuple[PlannedRun, ...]
+
+
+@dataclass(frozen=True)
+class Study:
+    path: Path
+    name: str
+    scenario: str
+    seeds: tuple[int, ...]
+    sweeps: tuple[Sweep, ...]
+    points: tuple[Point, ...]
+
+    def campaign(self) -> Campaign:
+        """The plan as a campaign of golden (fault-free) runs, for the campaign runner."""
+        return Campaign(self.path, self.name, tuple(r for p in self.points for r in p.runs))
+
+
+def _sweep(where: str, i: int, entry: Any) -> Sweep:
+    sw = f"{where}: sweep[{i}]"
+    if not isinstance(entry, dict):
+        raise UsageError(f"{sw}: must be a table")
+    bad = sorted(set(entry) - _SWEEP)
+    if bad:
+        raise UsageError(f"{sw}: unknown key {bad[0]!r} (known: {', '.join(sorted(_SWEEP))})")
+    key = entry.get("key")
+    if not isinstance(key, str) or not key:
+        raise UsageError(f"{sw}.key: the configuration key to sweep, e.g. pc.rt.latency_std_ns")
+    values = entry.get("values")
+    if not isinstance(values, list) or not values:
+        raise UsageError(f"{sw}.values: a non-empty list")
+    if len(set(map(str, values))) != len(values):
+        raise UsageError(f"{sw}.values: a value is repeated")
+    scale = entry.get("scale", 1.0)
+    if not isinstance(scale, (int, float)) or isinstance(scale, bool) or scale <= 0:
+        raise UsageError(f"{sw}.scale: a positive number")
+    try:
+        [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise UsageError(f"{sw}.values: numbers only (figures plot them)") from None
+    return Sweep(key, tuple(values), str(entry.get("label", key)), str(entry.get("unit", "")),
+                 float(scale))
+
+
+def load(path: Path) -> Study:
+    """Parse, check and expand a study file; any problem is a UsageError naming the key."""
+    where = str(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"{where}: no such study file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{where}: cannot read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"{where}: not valid TOML: {exc}") from None
+    unknown = sorted(set(data) - _TOP)
+    if unknown:
+        raise UsageError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(_TOP))})")
+    scenario = data.get("scenario")
+    if not isinstance(scenario, str):
+        raise UsageError(f"{where}: scenario: the scenario's name (see robodoc-emu scenarios)")
+    try:
+        get_scenario(scenario)
+    except UsageError as exc:
+        raise UsageError(f"{where}: scenario: {exc}") from None
+    seeds = tuple(_seeds(where, data.get("seeds", [0])))
+    max_sim = data.get("max_sim_s", 600.0)
+    if not isinstance(max_sim, (int, float)) or isinstance(max_sim, bool) or max_sim <= 0:
+        raise UsageError(f"{where}: max_sim_s: a positive number of seconds")
+    table = data.get("set", {})
+    if not isinstance(table, dict):
+        raise UsageError(f"{where}: set: must be a table")
+    base: list[tuple[str, Any]] = []
+    _flatten("", table, base)
+    raw = data.get("sweep")
+    if not isinstance(raw, list) or not 1 <= len(raw) <= 2:
+        raise UsageError(f"{where}: sweep: one or two [[sweep]] tables")
+    sweeps = tuple(_sweep(where, i, e) for i, e in enumerate(raw))
+    if len({s.key for s in sweeps}) != len(sweeps):
+        raise UsageError(f"{where}: sweep: the two sweeps have the same key")
+    swept = {s.key for s in sweeps}
+    base = [(k, v) for k, v in base if k not in swept]  # a sweep overrides [set]
+    points = []
+    for i, combo in enumerate(itertools.product(*(s.values for s in sweeps))):
+        overrides = (*base, *((s.key, v) for s, v in zip(sweeps, combo, strict=True)))
+        runs = []
+        for seed in seeds:
+            spec = RunSpec(scenario, seed, tuple(overrides), (), float(max_sim))
+            try:
+                configure(spec)  # every point validated before anything runs
+            except UsageError as exc:
+                shown = ", ".join(f"{s.key}={v}" for s, v in zip(sweeps, combo, strict=True))
+                raise UsageError(f"{where}: point {shown}: {exc}") from None
+            runs.append(PlannedRun(run_id(spec), spec, None))
+        points.append(Point(i, tuple(combo), tuple(runs)))
+    return Study(path, str(data.get("name", path.stem)), scenario, seeds, sweeps,
+                 tuple(points))
