@@ -9,8 +9,7 @@ import pytest
 
 from firmware import kinematics as kin
 from firmware.commands import FComply
-from firmware.forcecontrol import Compensator, constraint_rotation, deadband_gain, \
-    nonlinear_gain
+from firmware.forcecontrol import Compensator, constraint_rotation, deadband_gain, nonlinear_gain
 from firmware.forcemodel import ForceModel, IdentificationError, identify, tare
 from plant.config import PlantConfig
 from plant.plant import Plant

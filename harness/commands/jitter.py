@@ -67,6 +67,13 @@ def main(args: argparse.Namespace) -> int:
               f"pause p50 {row['pause_p50_ms']} ms, SYNC->set-point p99 "
               f"{row['sync_pdo_latency_p99_ms']} ms, {row['outcomes']}"
               f"{'  HAZARD' if row['hazard'] else ''}")
+    for o in results.onset(study, points):
+        s0 = study.sweeps[0]
+        v = o[s0.key]
+        where = ", ".join(f"{k}={x}" for k, x in o["at"].items())
+        print(f"loses stability (force oscillation RMS > {o['unstable_rms_n']:g} N) "
+              + (f"at {s0.label} {s0.shown(v):g} {s0.unit}" if v is not None
+                 else "nowhere on the grid") + (f" ({where})" if where else ""))
     print(f"{study.name}: {run.planned} runs ({run.skipped} already done) in {run.wall_s:.1f} s "
           f"on {run.workers} workers; results in {', '.join(str(p) for p in files.values())}")
     return 1 if any(ln["outcome"] == "harness_error" for ln in lines) else 0

@@ -56,8 +56,9 @@ class PointResult:
         for name in REACTIONS:
             a = self.metric(name)
             a = a[np.isfinite(a)]
+            short = name.removesuffix("_latency_ms")
             for p in PERCENTILES:
-                out[f"{name.removesuffix('_latency_ms')}_{_pname(p)}_ms"] = _r(np.percentile(a, p)) if a.size else None
+                out[f"{short}_{_pname(p)}_ms"] = _r(np.percentile(a, p)) if a.size else None
         for p in PERCENTILES:
             out[f"sync_pdo_latency_{_pname(p)}_ms"] = (
                 _r(np.percentile(self.sync_pdo_ms, p)) if self.sync_pdo_ms.size else None)
@@ -103,6 +104,27 @@ def collect(study: Study, lines: list[dict[str, Any]], out_dir: Path) -> list[Po
     return results
 
 
+def onset(study: Study, results: list[PointResult]) -> list[dict[str, Any]]:
+    """Per value of the second sweep (or once): the first point along the first sweep whose
+    seed-mean force oscillation RMS exceeds `study.unstable_rms_n` (None: none does)."""
+    if study.unstable_rms_n is None:
+        return []
+    groups: dict[Any, list[PointResult]] = {}
+    for r in results:
+        groups.setdefault(r.point.values[1:], []).append(r)
+    out = []
+    for rest, group in groups.items():
+        first = None
+        for r in group:  # in the order of the first sweep's values
+            a = r.metric("force_osc_rms_n")
+            if np.isfinite(a).any() and np.nanmean(a) > study.unstable_rms_n:
+                first = r.point.values[0]
+                break
+        out.append({"at": dict(zip([s.key for s in study.sweeps[1:]], rest, strict=True)),
+                    study.sweeps[0].key: first, "unstable_rms_n": study.unstable_rms_n})
+    return out
+
+
 def write(study: Study, results: list[PointResult], out_dir: Path) -> dict[str, Path]:
     """results.csv and results.json in out_dir."""
     rows = [r.row(study) for r in results]
@@ -115,6 +137,7 @@ def write(study: Study, results: list[PointResult], out_dir: Path) -> dict[str, 
         "study": study.name, "scenario": study.scenario, "seeds": list(study.seeds),
         "sweeps": [{"key": s.key, "values": list(s.values), "label": s.label, "unit": s.unit,
                     "scale": s.scale} for s in study.sweeps],
+        "unstable_rms_n": study.unstable_rms_n, "onset": onset(study, results),
         "points": [{**row, "runs": [{k: r[k] for k in ("run_id", "seed", "outcome", "reason",
                                                        "trace_sha256", "overrides", "metrics")}
                                     for r in res.runs]}

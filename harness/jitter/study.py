@@ -4,6 +4,8 @@
     scenario = "contact-hold"
     seeds = [0, 1]                    # or { start = 0, count = 2 }; default [0]
     max_sim_s = 60.0                  # optional budget per run
+    unstable_rms_n = 1.0              # optional: a point whose seed-mean force oscillation
+                                      # RMS exceeds this has lost stability (reported)
     [set]                             # overrides of every run (configuration or scenario.*)
     "pc.rt.latency_model" = "uniform"
 
@@ -32,7 +34,8 @@ from harness.run import RunSpec, configure
 from harness.scenario_file import _flatten
 from harness.scenarios import get as get_scenario
 
-_TOP = {"name", "description", "scenario", "seeds", "max_sim_s", "set", "sweep"}
+_TOP = {"name", "description", "scenario", "seeds", "max_sim_s", "set", "sweep",
+        "unstable_rms_n"}
 _SWEEP = {"key", "values", "label", "unit", "scale"}
 
 
@@ -67,6 +70,7 @@ class Study:
     seeds: tuple[int, ...]
     sweeps: tuple[Sweep, ...]
     points: tuple[Point, ...]
+    unstable_rms_n: float | None = None
 
     def campaign(self) -> Campaign:
         """The plan as a campaign of golden (fault-free) runs, for the campaign runner."""
@@ -150,5 +154,9 @@ def load(path: Path) -> Study:
                 raise UsageError(f"{where}: point {shown}: {exc}") from None
             runs.append(PlannedRun(run_id(spec), spec, None))
         points.append(Point(i, tuple(combo), tuple(runs)))
+    limit = data.get("unstable_rms_n")
+    if limit is not None and (not isinstance(limit, (int, float)) or isinstance(limit, bool)
+                              or limit <= 0):
+        raise UsageError(f"{where}: unstable_rms_n: a positive force in N")
     return Study(path, str(data.get("name", path.stem)), scenario, seeds, sweeps,
-                 tuple(points))
+                 tuple(points), None if limit is None else float(limit))

@@ -29,7 +29,7 @@ from firmware.commands import (
     Tare,
 )
 from harness.scenarios import register
-from harness.scenarios.base import Operator, Scenario
+from harness.scenarios.base import Operator, Scenario, ScenarioTimeout
 from harness.scenarios.move import point_segment_distance
 from harness.scenarios.point_of_contact import post_geometry
 from harness.scenarios.steps import (
@@ -121,13 +121,16 @@ class ContactHoldScenario(Scenario):
             op.command(_z_push(p.pause_force_n, p.ramp_gain_m_s_per_n, 3.0))
             yield from op.wait_event("pause", source="PC", timeout_s=5.0)
             yield op.wait(0.3)
-            yield from op.do(ClearPause(), 5.0)
+            # pause check off first: the force may still be above the pause threshold
             yield from run(op, SetPauseThreshold(check_enabled=False), 5.0)
+            yield from op.do(ClearPause(), 5.0)
             op.phase("stop")
             # above the SP's stop threshold (below harm): the SP must open the relay
             op.command(_z_push(p.stop_force_n, p.ramp_gain_m_s_per_n, 3.0))
             yield from op.wait_event("relay_open", source="relay", timeout_s=5.0)
             yield op.wait(0.3)
+        except ScenarioTimeout:
+            pass  # no pause or no stop: its latency is missing from the metrics
         except StepFailed:
             pass  # metrics list the failure; shut down as an operator would
         yield from shut_down(op)
