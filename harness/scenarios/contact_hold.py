@@ -129,6 +129,11 @@ class ContactHoldScenario(Scenario):
             op.command(_z_push(p.stop_force_n, p.ramp_gain_m_s_per_n, 3.0))
             yield from op.wait_event("relay_open", source="relay", timeout_s=5.0)
             yield op.wait(0.3)
+            # motor power is off and the PC in its fault state: the operator powers down
+            op.phase("power_off")
+            op.press_stop_button()
+            yield op.wait(0.2)
+            return
         except ScenarioTimeout:
             pass  # no pause or no stop: its latency is missing from the metrics
         except StepFailed:
