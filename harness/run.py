@@ -108,6 +108,10 @@ def configure(spec: RunSpec) -> tuple[Scenario, SystemConfig]:
     scenario = cls(params)
     cfg = scenario.configure(SystemConfig())
     cfg = apply_overrides(cfg, {k: v for k, v in spec.overrides if k not in mine})
+    try:
+        scenario.check(cfg)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     check_faults(scenario, spec)
     return scenario, cfg
 
