@@ -29,6 +29,7 @@ from emulator.timing import RtTimerConfig
 from emulator.traffic import TrafficConfig
 from firmware import canmatrix as cm
 from firmware.kinematics import KinematicParams
+from firmware.milling import MillSettings
 from firmware.pc import PcConfig
 from firmware.safety import SafetyConfig
 from plant.config import PlantConfig
@@ -154,6 +155,7 @@ class SystemConfig:
     probes: ProbeConfig = field(default_factory=ProbeConfig)
     traffic: TrafficConfig = field(default_factory=TrafficConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    mill: MillSettings = field(default_factory=MillSettings)  # the `mill` verb's settings
 
     # Keys of the tree that cannot be set, and why; harness.config refuses them with the reason
     # (`*` stands for any index).

@@ -120,6 +120,11 @@ def _check_special(system: System, key: str, value: Any) -> bool:
         assert system.sp.dpm.access_ns == value
     elif key == "dpm.pc_access_ns":
         assert system.pc.dpm.access_ns == value
+    elif key.startswith("mill."):
+        from harness.scenarios.mill import plan
+
+        _, _, settings = plan(system.cfg)  # what the mill scenario commands
+        assert _normal(getattr(settings, key.split(".")[1])) == _normal(value)
     elif key.startswith("traffic."):
         (node,) = system.traffic
         leaf = {"ids": "can_id", "period_ns": "period_ns", "dlc": "dlc",

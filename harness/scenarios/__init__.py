@@ -10,7 +10,7 @@ from harness.errors import UsageError
 from harness.scenarios.base import Scenario
 
 REGISTRY: dict[str, type[Scenario]] = {}
-_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.jog",
+_BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.jog", "harness.scenarios.mill",
                     "harness.scenarios.point_of_contact", "harness.scenarios.contact_hold")
 _loaded = False
 
