@@ -23,8 +23,10 @@ from dataclasses import dataclass, field
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
-from firmware import milling  # noqa: F401  (registers the `mill` verb)
-from firmware import verbtable  # noqa: F401  (registers every verb module's verbs)
+from firmware import (
+    milling,  # noqa: F401  (registers the `mill` verb)
+    verbtable,  # noqa: F401  (registers every verb module's verbs)
+)
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
 from firmware.forcemodel import ZERO6, ForceConfig, ForceModel, to_base
