@@ -11,6 +11,8 @@ ClearPause; FaultReset; Hold; Spindle; SetPauseThreshold; Wait; PowerEnable  # p
 ClearPauseVerb; FaultResetVerb; HoldVerb; MoveJointVerb; MoveLinearVerb; ServoOffVerb  # @register
 ServoOnVerb; SetPauseThresholdVerb; SpindleVerb; WaitVerb; make_verb
 MoveScenario  # harness.scenarios registry
+ContactHoldScenario  # harness.scenarios registry
+_none; _halfnormal; _uniform; _normal; _pareto  # emulator.timing LATENCY_MODELS (@latency_model)
 
 # -- protocols of third parties: called by python-can, SimPy, pytest or through getattr -----
 _.on_queue; _.on_wire  # bus hooks, dispatched by CanBus.add_hook through getattr
