@@ -21,12 +21,13 @@ from typing import ClassVar
 
 from emulator.boards.acc import AccBoardConfig
 from emulator.boards.base import ClockConfig
-from emulator.boards.pc import RtTimerConfig
 from emulator.boards.safety import AdcConfig
 from emulator.can.bitrate import bit_time_ns
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig
 from emulator.relay import RelayConfig
+from emulator.timing import RtTimerConfig
+from emulator.traffic import TrafficConfig
 from firmware import canmatrix as cm
 from firmware.acc import AccChannelConfig, AccConfig
 from firmware.kinematics import KinematicParams
@@ -156,6 +157,7 @@ class SystemConfig:
     relay: RelayConfig = field(default_factory=RelayConfig)
     servo: ServoTuning = field(default_factory=ServoTuning)
     probes: ProbeConfig = field(default_factory=ProbeConfig)
+    traffic: TrafficConfig = field(default_factory=TrafficConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     mill: MillSettings = field(default_factory=MillSettings)  # the `mill` verb's settings
 

@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "faults": "harness.commands.faults",
     "campaign": "harness.commands.campaign",
     "soak": "harness.commands.soak",
+    "jitter": "harness.commands.jitter",
 }
 
 

@@ -349,8 +349,11 @@ class PlantConfig:
                 raise ValueError(f"joints.{j.name}: prismatic joint needs screw_lead_m > 0")
             if not j.lower_limit < j.upper_limit:
                 raise ValueError(f"joints.{j.name}: lower_limit < upper_limit")
-            if not j.output_inertia > 0:
-                raise ValueError(f"joints.{j.name}: output_inertia must be > 0")
+            for name in ("output_inertia", "amps_per_volt", "torque_constant_nm_per_a",
+                         "current_limit_a", "motor_encoder_counts_per_rev",
+                         "output_encoder_counts_per_rev"):
+                if not getattr(j, name) > 0:  # the drive, encoders and the firmware divide by them
+                    raise ValueError(f"joints.{j.name}: {name} must be > 0")
             # Stability of the explicit spring term in the symplectic step: the motor-vs-link
             # mode (reduced inertia) must satisfy omega * h well below 2.
             mu = 1.0 / (1.0 / j.reflected_motor_inertia + 1.0 / j.output_inertia)

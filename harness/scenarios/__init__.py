@@ -14,7 +14,8 @@ _BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill", "harness
                     "harness.scenarios.obstacle", "harness.scenarios.jog", "harness.scenarios.loop",
                     "harness.scenarios.point_of_contact", "harness.scenarios.cylinder_centre",
                     "harness.scenarios.calibration", "harness.scenarios.pin_registration",
-                    "harness.scenarios.guide", "harness.scenarios.fcomply_contact")
+                    "harness.scenarios.guide", "harness.scenarios.fcomply_contact",
+                    "harness.scenarios.contact_hold")
 _loaded = False
 
 
