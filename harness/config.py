@@ -136,8 +136,11 @@ def _resolve(node: Any, path: list[str], value: Any, full: str) -> Any:
     if rest:
         return _resolve(current, rest, value, full)
     new = convert(full, value, _hints(type(node))[head])
-    # A per-axis or per-channel list keeps its length (5 joints, 6 force channels ...).
-    if isinstance(current, tuple) and current and isinstance(new, tuple) \
+    # A per-axis or per-channel list keeps its length (5 joints, 6 force channels ...), unless
+    # its field says it has none (metadata {"variable_length": True}: a list of poses ...).
+    free = next(f for f in dataclasses.fields(node) if f.name == head).metadata.get(
+        "variable_length", False)
+    if isinstance(current, tuple) and current and isinstance(new, tuple) and not free \
             and len(new) != len(current):
         raise UsageError(f"{full}: expected {len(current)} values, got {len(new)}")
     return new

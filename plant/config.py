@@ -338,6 +338,8 @@ class PlantConfig:
             raise ValueError("joints: exactly 5 JointSpec (theta1, theta2, z, roll, pitch)")
         if len(self.initial_q) != 5:
             raise ValueError("initial_q: 5 values")
+        if not self.gravity_mps2 > 0:  # the PC identifies its tool's weight by it
+            raise ValueError("gravity_mps2: must be > 0")
         if not 0.0 < self.max_step_s <= 2.0e-3:
             raise ValueError("max_step_s: must be in (0, 2 ms]")
         if self.initial_tool not in {t.name for t in self.tools}:

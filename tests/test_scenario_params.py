@@ -74,3 +74,10 @@ def test_plan_validation_names_the_key() -> None:
     with pytest.raises(UsageError, match="surprise"):
         from_dict({**ok, "surprise": 1})
     assert json.loads(from_dict(ok).to_json())["format"] == "robodoc-plan/1"
+
+
+def test_a_variable_length_scenario_list_takes_another_length() -> None:
+    """A list of poses has no fixed length (a per-axis list does: test_config)."""
+    scen, _ = configure(RunSpec("calibration", 0, (("scenario.orientations",
+                                                    "0,0,2.2,0.4,-2.2,0.4"),)))
+    assert scen.params.orientations == (0.0, 0.0, 2.2, 0.4, -2.2, 0.4)

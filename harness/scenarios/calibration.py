@@ -8,7 +8,7 @@ Judged against the plant's true offset: the tool's `offset_m` plus `plant.errors
 from __future__ import annotations
 
 from collections.abc import Generator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,7 +27,8 @@ class CalibrationParams:
     least three with two distinct pitches; clearance_m: each search's start from the post
     (larger than the tool offset error); depth_m: edge searches below the top."""
 
-    orientations: tuple[float, ...] = (0.0, 0.0, 2.0, 0.0, 0.0, 0.35, -2.0, 0.35)
+    orientations: tuple[float, ...] = field(default=(0.0, 0.0, 2.0, 0.0, 0.0, 0.35, -2.0, 0.35),
+                                            metadata={"variable_length": True})
     clearance_m: float = 0.004
     depth_m: float = 0.004
 
