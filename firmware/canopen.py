@@ -18,7 +18,7 @@ objects do bounded work and need no scheduler of their own.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Hashable, Iterable
 from typing import Any
 
 from firmware import canmatrix as cm
@@ -50,9 +50,13 @@ def nmt_frame(command: int, node_id: int = 0) -> bytes:
 class Emcy:
     """EMCY producer of one node, with the error register (0x1001) and history (0x1003).
 
-    `raise_error` sends the EMCY of a new condition (once per (code, axis) while it is active),
-    `clear` sends EMCY 0x0000 (error reset) when conditions clear, with the register that
-    remains.  Frames are sent only where CiA 301 allows EMCY (pre-operational, operational).
+    `raise_error` sends the EMCY of a new condition once while it is active, `clear` sends
+    EMCY 0x0000 (error reset) when conditions clear, with the register that remains (CiA 301:
+    also when other conditions stay active; register 0 once the last one has cleared).  A
+    condition is identified by its ``key``, by default its (code, axis): a node that can have
+    two conditions with the same code and axis at once (the SP: two silent ACCs) gives each
+    its own key.  Frames are sent only where CiA 301 allows EMCY (pre-operational,
+    operational); the register and the history follow in every state.
     """
 
     def __init__(self, node_id: int, hal: Any, sdo: SdoServer,
@@ -61,23 +65,25 @@ class Emcy:
         self.hal = hal
         self.sdo = sdo
         self.allowed = allowed
-        self.active: dict[tuple[int, int], int] = {}  # (code, axis) -> register bits
+        # key -> (code, axis, register bits) of each active condition
+        self.active: dict[Hashable, tuple[int, int, int]] = {}
 
     @property
     def register(self) -> int:
         """0x1001: the OR of the active conditions' bits, bit 0 (generic) while any is."""
         reg = 0
-        for bits in self.active.values():
+        for _code, _axis, bits in self.active.values():
             reg |= bits
         return reg | ERR_GENERIC if self.active else 0
 
     def raise_error(self, code: int, register_bits: int, axis: int = 0xFF,
-                    detail: int = 0) -> bool:
+                    detail: int = 0, key: Hashable = None) -> bool:
         """A condition appeared; True if its EMCY was sent."""
-        key = (code, axis)
+        if key is None:
+            key = (code, axis)
         if key in self.active:
             return False
-        self.active[key] = register_bits
+        self.active[key] = (code, axis, register_bits)
         values = self.sdo.values
         history = [values[(0x1003, i)] for i in range(1, od.ERROR_FIELD_SIZE)]
         for i, v in enumerate([code, *history], start=1):  # newest first
@@ -86,10 +92,15 @@ class Emcy:
         values[(0x1001, 0)] = self.register
         return self._send(code, axis, detail)
 
-    def clear(self, code: int | None = None, axis: int | None = None) -> bool:
-        """Conditions cleared (all, one code, or one (code, axis)); True if EMCY 0 was sent."""
-        gone = [k for k in self.active
-                if (code is None or k[0] == code) and (axis is None or k[1] == axis)]
+    def clear(self, code: int | None = None, axis: int | None = None,
+              key: Hashable = None) -> bool:
+        """Conditions cleared: one ``key``, else all those matching ``code`` and ``axis``
+        (None matches any; no argument: all).  True if EMCY 0x0000 was sent."""
+        if key is not None:
+            gone = [key] if key in self.active else []
+        else:
+            gone = [k for k, (c, a, _bits) in self.active.items()
+                    if (code is None or c == code) and (axis is None or a == axis)]
         if not gone:
             return False
         for k in gone:

@@ -46,7 +46,7 @@ from firmware.dpm_map import (
 )
 from firmware.objdict import sp_dictionary
 from firmware.registers import wrap_delta32
-from firmware.sp_monitors import EncoderCheck, TripLatches
+from firmware.sp_monitors import TRIP_REGISTER_BITS, EncoderCheck, TripLatches
 
 LBF_N = 4.4482216152605  # newtons per pound-force
 
@@ -142,7 +142,6 @@ class SafetyFirmware:
         self._enc_a = cm.message("SP_ENC_A").codec
         self._enc_b = cm.message("SP_ENC_B").codec
         self._status_codec = cm.message("SP_STATUS").codec
-        self._emcy_codec = cm.message("SP_EMCY").codec
         self._pos_codecs = {cm.TPDO_BASE[0] + n: cm.message(f"{cm.NODE_NAMES[n]}_POSITION").codec
                             for n in cm.ACC_CHANNELS}
         self._reset_state()
@@ -162,7 +161,7 @@ class SafetyFirmware:
         self.pause_check = False
         self.permit = False
         self.mismatch = False
-        self.trips = TripLatches(self.hal.report, self._emcy, self._trips_changed)
+        self.trips = TripLatches(self.hal.report, self.nmt.emcy, self._trips_changed)
         self.enc_check = EncoderCheck(self.cfg.enc_tolerance, self.cfg.enc_window_syncs)
         self._have_sample = False
         self._clear_prev = False
@@ -230,10 +229,12 @@ class SafetyFirmware:
                 self._stop_power_off = not power
                 self._relay_stuck_reported = False
                 hal.report("force_stop", force_n=mag, threshold_n=stop_th)
-                self._emcy(EMCY_FORCE_STOP, 0xFF, round(mag / dm.FORCE_SCALE_N))
+                self.nmt.emcy.raise_error(EMCY_FORCE_STOP, TRIP_REGISTER_BITS, 0xFF,
+                                          round(mag / dm.FORCE_SCALE_N), key="force_stop")
         elif self.stop and power and self._stop_power_off:
             # Below the threshold, the relay did open, and the operator has re-closed it.
             self.stop = False
+            self.nmt.emcy.clear(key="force_stop")
         if (self.stop and power and not self._stop_power_off and not self._relay_stuck_reported
                 and now - self._stop_ns > cfg.relay_open_timeout_ns):
             # The permit is low but the rail is still live: welded relay.  The stop stays
@@ -362,12 +363,6 @@ class SafetyFirmware:
         self.mismatch = any(n == "encoder_mismatch" or n.endswith("_silent")
                             for n in self.trips.active)
         self._update_permit(self.force_mag_n)
-
-    def _emcy(self, code: int, axis: int, detail: int) -> None:
-        if self.nmt.emcy_allowed:
-            detail = max(-(1 << 31), min((1 << 31) - 1, detail))
-            self.hal.can_send(cm.EMCY_BASE + self.cfg.node_id,
-                              self._emcy_codec.pack(code, 0x81, axis, detail))
 
     def _on_sync(self) -> None:
         hal = self.hal

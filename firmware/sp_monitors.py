@@ -18,6 +18,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from firmware.canopen import Emcy
+
+# Error register bits of every SP trip: manufacturer specific (bit 7; Emcy adds bit 0).
+TRIP_REGISTER_BITS = 0x80
+
 
 @dataclass
 class _Latch:
@@ -26,11 +31,12 @@ class _Latch:
 
 
 class TripLatches:
-    """Named latched trips.  `report(kind, **details)` logs an event, `emcy(code, axis,
-    detail)` sends the SP's EMCY (the SP's one EMCY path), `changed()` re-evaluates the
-    relay permit."""
+    """Named latched trips.  `report(kind, **details)` logs an event, `emcy` is the node's
+    EMCY producer (each trip is its own condition there, keyed by its name, so two trips
+    with the same code and axis, such as two silent ACCs, are two EMCYs, and each release
+    sends EMCY 0x0000), `changed()` re-evaluates the relay permit."""
 
-    def __init__(self, report: Callable[..., None], emcy: Callable[[int, int, int], None],
+    def __init__(self, report: Callable[..., None], emcy: Emcy,
                  changed: Callable[[], None]) -> None:
         self._report = report
         self._emcy = emcy
@@ -43,15 +49,17 @@ class TripLatches:
 
     def trip(self, name: str, relay: bool, emcy: tuple[int, int, int],
              **details: object) -> bool:
-        """Latch `name` (report and EMCY once); True if it was not latched already.  A trip
-        whose cause comes back before it was released is simply present again."""
+        """Latch `name` (report and EMCY (code, axis, detail) once); True if it was not
+        latched already.  A trip whose cause comes back before it was released is simply
+        present again."""
         latch = self.active.get(name)
         if latch is not None:
             latch.cause_present = True
             return False
         self.active[name] = _Latch(relay)
         self._report(name, relay=relay, **details)
-        self._emcy(*emcy)
+        code, axis, detail = emcy
+        self._emcy.raise_error(code, TRIP_REGISTER_BITS, axis, detail, key=name)
         self._refresh()
         return True
 
@@ -69,6 +77,7 @@ class TripLatches:
         for name in gone:
             del self.active[name]
             self._report(f"{name}_cleared")
+            self._emcy.clear(key=name)  # EMCY 0x0000 with the register that remains
         if gone:
             self._refresh()
 
