@@ -15,8 +15,10 @@ emulation is behind arrives in full.
 
 from __future__ import annotations
 
+import gc
 import os
 import queue
+import sys
 import threading
 import time
 from collections import deque
@@ -31,6 +33,8 @@ from simpy.core import StopSimulation
 
 from emulator.can.frame import Frame
 from harness.errors import UsageError
+
+SWITCH_INTERVAL_S = 0.0005  # the interpreter's thread switch interval during a paced run
 
 Emit = Callable[[Any, int], None]  # (frame or message, simulated ns) at the paced instant
 
@@ -66,9 +70,10 @@ class Endpoint:
         self.received = 0  # frames that came in from outside
         self.rejected = 0
 
-    def put(self, msg: can.Message) -> None:
-        """Thread-safe: a frame from outside, stamped now on the wall clock."""
-        self.inbox.put((time.perf_counter_ns(), msg))
+    def put(self, msg: can.Message, wall_ns: int | None = None) -> None:
+        """Thread-safe: a frame from outside that arrived at ``wall_ns`` (perf_counter ns;
+        default now)."""
+        self.inbox.put((time.perf_counter_ns() if wall_ns is None else wall_ns, msg))
 
     def _from_bus(self, frame: Frame, t_ns: int) -> None:
         self.runner.schedule_out(t_ns, self.emit, frame)
@@ -102,65 +107,16 @@ class Endpoint:
             self._backlog.append(frame)
 
 
-class Bridge:
-    """A python-can bus (``INTERFACE:CHANNEL``) joined to the emulated bus."""
-
-    def __init__(self, runner: LiveRunner, spec: str) -> None:
-        interface, _, channel = spec.partition(":")
-        if not interface or not channel:
-            raise UsageError(f"--bridge {spec!r}: expected INTERFACE:CHANNEL, e.g. "
-                             "virtual:robodoc or socketcan:vcan0")
-        try:
-            self.bus = can.Bus(interface=interface, channel=channel)
-        except (can.CanError, ImportError, OSError, ValueError) as exc:
-            raise UsageError(f"--bridge {spec!r}: {exc}") from None
-        self.endpoint = runner.endpoint(f"bridge:{spec}", self._send)
-        # python-can's udp_multicast hands every sender its own messages back (it cannot
-        # switch that off): those echoes, in the order sent, must not re-enter the bus.
-        self._echoes: deque[tuple[int, bytes]] | None = (
-            deque() if interface == "udp_multicast" else None)
-        self._echo_lock = threading.Lock()
-        self._stop = threading.Event()
-        self._reader = threading.Thread(target=self._read, name="robodoc-bridge", daemon=True)
-        self._reader.start()
-        self.tx_errors = 0
-
-    def _read(self) -> None:
-        while not self._stop.is_set():
-            try:
-                msg = self.bus.recv(timeout=0.05)
-            except can.CanError:
-                continue
-            if msg is None or msg.is_error_frame:
-                continue
-            if self._echoes is not None:
-                with self._echo_lock:
-                    if self._echoes and self._echoes[0] == (msg.arbitration_id,
-                                                            bytes(msg.data)):
-                        self._echoes.popleft()
-                        continue
-            self.endpoint.put(msg)
-
-    def _send(self, frame: Frame, _t_ns: int) -> None:
-        msg = can.Message(arbitration_id=frame.can_id, is_extended_id=frame.extended,
-                          is_remote_frame=frame.rtr, dlc=frame.dlc,
-                          data=b"" if frame.rtr else frame.data)
-        if self._echoes is not None:
-            with self._echo_lock:
-                self._echoes.append((frame.can_id, bytes(msg.data)))
-        try:
-            self.bus.send(msg)
-        except can.CanError:
-            self.tx_errors += 1
-
-    def close(self) -> None:
-        self._stop.set()
-        self._reader.join(timeout=1.0)
-        self.bus.shutdown()
-
-
 class LiveRunner:
-    """Runs ``system`` paced against the wall clock (see the module docstring)."""
+    """Runs ``system`` paced against the wall clock (see the module docstring).
+
+    One thread does everything: it steps the simulation event by event and, between two
+    events, hands out every frame whose paced instant has come, so a frame is late by at most
+    the wall time of one event (a second thread would wait for the GIL while the simulation
+    computes: up to the interpreter's switch interval, 5 ms, per frame).  A slice may start
+    once the wall clock is one slice before its start (simulated time runs at most one slice
+    ahead); the wait in between hands out frames as they come due.
+    """
 
     def __init__(self, system: Any, factor: float = 1.0, slice_ns: int = 1_000_000) -> None:
         if not factor > 0:
@@ -170,16 +126,17 @@ class LiveRunner:
         self.factor = factor
         self.slice_ns = slice_ns
         self.endpoints: list[Endpoint] = []
-        self._out: list[tuple[int, Emit, Any]] = []
+        # Called at every slice boundary: bridges move what arrived into their endpoint.
+        self.pollers: list[Callable[[], None]] = []
+        # Frames (and frame-less slice ends) computed, in time order:
+        # (paced wall instant, simulated ns, emit or None, item).
+        self._out: deque[tuple[int, int, Emit | None, Any]] = deque()
         self._lateness_ns: list[int] = []
-        # Frames of computed slices, in time order, for the emitter thread.
-        self._emit_q: queue.SimpleQueue[tuple[int, Emit | None, Any]] = (
-            queue.SimpleQueue())
-        self._emitter: threading.Thread | None = None
         self._lead_ns = round(slice_ns / factor)  # one slice ahead of the wall clock
         self._wall0 = 0
         self._sim0 = 0
         self._started = False
+        self._switch_s = 0.0
         self.stopped = threading.Event()
         # Held while a slice is computed: other threads attach endpoints between slices.
         self.lock = threading.Lock()
@@ -200,71 +157,95 @@ class LiveRunner:
 
     def schedule_out(self, t_ns: int, emit: Emit, item: Any) -> None:
         """Hand ``item`` (a frame, a trace message) to ``emit`` at the paced instant of
-        simulated ``t_ns``."""
-        self._out.append((t_ns, emit, item))
+        simulated ``t_ns`` (calls come in time order: the bus's listeners)."""
+        self._out.append((self.due_wall(t_ns), t_ns, emit, item))
 
     # -- running -------------------------------------------------------------------------
     def run(self, until: simpy.Event | None = None, until_ns: int | None = None) -> None:
         """Advance until the event fires, ``until_ns``, or `stop()`."""
         env = self.env
         if not self._started:
+            # The objects built so far (the whole system) live for the run: out of the
+            # collector's scans, an oldest-generation collection no longer stops the pacer
+            # for ~100 ms (undone in `finish`).
+            gc.collect()
+            gc.freeze()
+            # Another thread of this process (a python-can program on the `robodoc`
+            # interface, a bridge's far side in a test) waits this long at most for the GIL
+            # when the pacer releases it (a socket call, a sleep): 5 ms by default, which
+            # turns every such call into a stall of the pacer or of that thread.
+            self._switch_s = sys.getswitchinterval()
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
             self._wall0 = time.perf_counter_ns()
             self._sim0 = env.now
             self._started = True
-            self._emitter = threading.Thread(target=self._emit_loop, name="robodoc-emit",
-                                             daemon=True)
-            self._emitter.start()
         if until is not None:
             if until.processed:  # (a Timeout is "triggered" from its creation on)
                 return
             until.callbacks.append(StopSimulation.callback)
         while not self.stopped.is_set():
+            # The slice [now, target) may start one slice (the lead) before it is due.
+            self._wait(self.due_wall(env.now) - self._lead_ns)
             target = env.now + self.slice_ns
             if until_ns is not None:
                 target = min(target, until_ns)
+            for poll in self.pollers:
+                poll()
             with self.lock:
                 for ep in self.endpoints:
                     ep.drain()
-                env.run(until=target)
-            finished = (until is not None and until.processed) or (
-                until_ns is not None and env.now >= until_ns)
-            self._flush(env.now)
-            if finished:
+                n_out = len(self._out)
+                self._advance(target)
+            if len(self._out) == n_out:  # a slice without frames: its end must be on time
+                self._out.append((self.due_wall(env.now), env.now, None, None))
+            if (until is not None and until.processed) or (
+                    until_ns is not None and env.now >= until_ns):
                 return
 
-    def _flush(self, t_slice_end: int) -> None:
-        """Hand the slice's frames to the emitter; wait until the next slice may start (its
-        frames are due one lead later, so computing it has one slice of wall time)."""
-        out, self._out = self._out, []
-        for t_ns, emit, frame in out:
-            self._emit_q.put((t_ns, emit, frame))
-        if not out:  # a slice without frames: its end is what must be on time
-            self._emit_q.put((t_slice_end, None, None))
-        self._sleep_until(self.due_wall(t_slice_end) - self._lead_ns)
+    def _advance(self, target: int) -> None:
+        """Process the events before ``target`` one by one, handing out due frames between
+        them, then move the clock to ``target`` (or stop at the run's end event)."""
+        env, out, clock = self.env, self._out, time.perf_counter_ns
+        peek, step = env.peek, env.step
+        try:
+            while peek() < target:
+                step()
+                if out and clock() >= out[0][0]:
+                    self._emit_due()
+            env.run(until=target)  # (events at ``target`` that env.run would process too)
+        except StopSimulation:
+            pass  # the run's end event fired
 
-    def _emit_loop(self) -> None:
+    def _emit_due(self) -> None:
+        out, clock = self._out, time.perf_counter_ns
+        now = clock()
+        while out and out[0][0] <= now:
+            due, t_ns, emit, item = out.popleft()
+            self._lateness_ns.append(now - due)
+            if emit is not None:
+                emit(item, t_ns)
+            now = clock()
+
+    def _wait(self, wall_ns: int) -> None:
+        """Sleep until ``wall_ns``, handing out frames as they come due meanwhile."""
+        out, clock = self._out, time.perf_counter_ns
         while True:
-            t_ns, emit, frame = self._emit_q.get()
-            if t_ns < 0:
+            now = clock()
+            nxt = min(wall_ns, out[0][0]) if out else wall_ns
+            if nxt > now:
+                time.sleep((nxt - now) / 1e9)
+            if out:
+                self._emit_due()
+            if clock() >= wall_ns:
                 return
-            due = self.due_wall(t_ns)
-            self._sleep_until(due)
-            self._lateness_ns.append(max(0, time.perf_counter_ns() - due))
-            if emit is not None and frame is not None:
-                emit(frame, t_ns)
 
     def finish(self) -> None:
-        """Wait until every computed frame has gone out (call once, after `run`)."""
-        if self._emitter is not None:
-            self._emit_q.put((-1, None, None))
-            self._emitter.join()
-            self._emitter = None
-
-    @staticmethod
-    def _sleep_until(wall_ns: int) -> None:
-        delay = wall_ns - time.perf_counter_ns()
-        if delay > 0:
-            time.sleep(delay / 1e9)
+        """Hand out every computed frame at its paced instant (call once, after `run`)."""
+        while self._out:
+            self._wait(self._out[-1][0])
+        if self._started:
+            gc.unfreeze()
+            sys.setswitchinterval(self._switch_s)
 
     def stop(self) -> None:
         """Thread-safe: end `run` after the current slice."""
@@ -325,6 +306,7 @@ class LiveSession:
     """The live part of one run: pacing, bridges, candump stream."""
 
     def __init__(self, system: Any, opts: LiveOptions, stdout: Any) -> None:
+        from harness.bridge import Bridge
         from harness.tracewriter import CandumpLogWriter
 
         self.opts = opts
@@ -388,4 +370,5 @@ class LiveSession:
         if self.runner is not None:
             out.update(self.runner.stats().as_json())
             out["frames_in"] = sum(b.endpoint.received for b in self.bridges)
+            out["bridge_stats"] = [b.stats() for b in self.bridges]
         return out

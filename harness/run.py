@@ -98,6 +98,9 @@ def scenario_params(cls: type[Scenario], overrides: dict[str, Any]) -> Any:
 
 PROBE_SPOOL = ".probes"  # in the output directory while a run lasts
 PROBE_FLUSH_NS = 10 * NS_PER_S
+# A paced run flushes in small pieces: a flush is one event that stops the pacer for its
+# whole wall time (10 s of samples: ~40-100 ms, longer than an RT period; 1 s: ~1-4 ms).
+LIVE_PROBE_FLUSH_NS = NS_PER_S
 
 
 def stream_probes(system: System, spool: Path, every_ns: int = PROBE_FLUSH_NS) -> None:
@@ -181,7 +184,8 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
     try:
         system = build_system(cfg, spec.seed)
         if out_dir is not None:
-            stream_probes(system, out_dir / PROBE_SPOOL)
+            stream_probes(system, out_dir / PROBE_SPOOL,
+                          PROBE_FLUSH_NS if live is None else LIVE_PROBE_FLUSH_NS)
         for writer in writers:
             system.bus.add_listener(writer)
         system.bus.add_listener(tap)
