@@ -193,7 +193,9 @@ def _header_state(can_id: int, extended: bool, rtr: bool, dlc: int) -> tuple[int
     return crc, st, stuff, n
 
 
-@lru_cache(maxsize=1 << 16)
+# Bounded small: a frame's length is asked for several times within a few frames of its
+# sending (hits), while PDO payloads rarely recur; a large cache only grows the heap (soak).
+@lru_cache(maxsize=1 << 12)
 def _stuffed_len(can_id: int, extended: bool, rtr: bool, dlc: int, data: bytes) -> int:
     # Same result as  value, n = unstuffed_bits(...); n + count_stuff_bits(value, n),  but the
     # CRC and the stuffing state machine run together over the data bytes, from the cached
