@@ -17,7 +17,6 @@ flushed, waits for FaultReset).
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -27,14 +26,14 @@ from firmware import kinematics as kin
 from firmware import verbtable  # noqa: F401  (registers every verb module's verbs)
 from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
 from firmware.commands import Command
-from firmware.forcemodel import ZERO6, ForceConfig, ForceModel, to_base
+from firmware.forcemodel import ZERO6, ForceConfig, ForceModel
 from firmware.memory import PcMemory
 from firmware.objdict import pc_dictionary
+from firmware.pc_force import PcForceInput
 from firmware.recovery import Recovery, RecoveryConfig
 from firmware.verbs import VERBS, Verb
 
 STATE_CODES = {"boot": 0, "idle": 1, "servo": 2, "paused": 3, "fault": 4}
-_READ_LEN = dm.SP_HEARTBEAT + 1  # force block, trailing seq, SP status, stop threshold, hb
 
 
 @dataclass(frozen=True)
@@ -70,7 +69,7 @@ class PcConfig:
     tool_name: str = "ball_probe"  # the tool mounted at boot (kin.tool_offset_m is its nominal)
 
 
-class PcFirmware:
+class PcFirmware(PcForceInput):
     """The PC's RT program (also the `VerbContext` of firmware.verbs)."""
 
     def __init__(self, cfg: PcConfig, hal) -> None:  # hal: firmware.hal.PcHal
@@ -234,48 +233,6 @@ class PcFirmware:
         self.state = "servo" if on else ("idle" if self.state == "servo" else self.state)
         self.hal.report("servo", on=on)
 
-    def set_pause_threshold(self, force_n: float, check: bool) -> None:
-        raw = max(0, min(0xFFFF, round(force_n / dm.FORCE_SCALE_N)))
-        self.pause_threshold_n = force_n
-        self.hal.dpm_write(dm.PC_PAUSE_THRESHOLD, [raw])
-        if check:
-            self._pc_control |= dm.CONTROL_PAUSE_CHECK
-        else:
-            self._pc_control &= ~dm.CONTROL_PAUSE_CHECK
-        self.hal.report("pause_threshold", force_n=force_n, check=check)
-
-    def set_guard_threshold(self, force_n: float) -> None:
-        """Arm (force_n > 0) or disarm (0) the SP's guarded-move flag, SP_STATUS bit 4: the
-        SP sets it while the magnitude of its (uncompensated) force exceeds force_n."""
-        raw = max(0, min(0xFFFF, round(force_n / dm.FORCE_SCALE_N)))
-        self.hal.dpm_write(dm.PC_GUARD_THRESHOLD, [raw])
-        if raw:
-            self._pc_control |= dm.CONTROL_GUARD_ENABLE
-        else:
-            self._pc_control &= ~dm.CONTROL_GUARD_ENABLE
-
-    def set_force_model(self, model: ForceModel) -> None:
-        """Use a new bias / tool model from now on (this tick's wrench recomputed)."""
-        self.force_model = model
-        self._compensate_force()
-
-    def clear_pause(self, keep_state: bool = False) -> bool:
-        """Clear the SP's pause flag; refused (False, `last_refusal`) while the pause check is
-        on and the measured force is still above the pause threshold, as the SP would only
-        pause again.  `keep_state`: stay 'paused' (the automatic back-off clears the flag
-        before the operator chooses a recovery)."""
-        if self._pc_control & dm.CONTROL_PAUSE_CHECK and self.force_mag_n > self.pause_threshold_n:
-            self.last_refusal = (f"force {self.force_mag_n:.1f} N above the pause threshold "
-                                 f"{self.pause_threshold_n:.1f} N with the check on")
-            self.hal.report("clear_pause_refused", reason=self.last_refusal)
-            return False
-        self._clear_pause_pending = True
-        self._pause_reported = False
-        if self.state == "paused" and not keep_state:
-            self.state = "servo" if self.servo_on else "idle"
-        self.hal.report("pause_cleared")
-        return True
-
     def fault_reset(self) -> None:
         self._fault_reset_flag = True
         for node in sorted(self.master.unexpected):  # the operator acknowledged: restart them
@@ -293,50 +250,6 @@ class PcFirmware:
         self.state = "idle"
         self.hal.dpm_write(dm.PC_PAUSE_THRESHOLD, [
             round(self.cfg.pause_threshold_n / dm.FORCE_SCALE_N), 0, self._pc_control, 0])
-
-    def _read_force(self) -> None:
-        hal = self.hal
-        self.force_fresh = False
-        if self.cfg.use_semaphore:
-            for _ in range(self.cfg.sem_retries):
-                if hal.dpm_sem_request(dm.SEM_FORCE):
-                    break
-            else:
-                self.sem_busy_count += 1
-                self.stale_ticks += 1  # no new good block this tick
-                return
-            w = hal.dpm_read(dm.FORCE_SEQ, _READ_LEN)
-            hal.dpm_sem_release(dm.SEM_FORCE)
-        else:
-            w = hal.dpm_read(dm.FORCE_SEQ, _READ_LEN)
-        self.sp_status = w[dm.SP_STATUS]
-        seq, seq_end = w[dm.FORCE_SEQ], w[dm.FORCE_SEQ_END]
-        if seq != seq_end:
-            # The SP was writing while we read (possible only without the semaphore):
-            # keep the last good block, but a tick without a new good block is stale.
-            self.torn_count += 1
-            self.stale_ticks += 1
-            hal.report("torn_read", seq=seq, seq_end=seq_end, count=self.torn_count)
-            return
-        if seq == self.force_seq:
-            self.stale_ticks += 1
-            self.stale_count += 1
-            return
-        self.stale_ticks = 0
-        self.force_seq = seq
-        f = [v - 0x10000 if v & 0x8000 else v for v in w[dm.FORCE_FT:dm.FORCE_FT + 6]]
-        self.force_n = tuple([v * dm.FORCE_SCALE_N for v in f[:3]]
-                             + [v * dm.TORQUE_SCALE_NM for v in f[3:]])
-        fx, fy, fz = self.force_n[:3]
-        self.force_mag_n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        self.force_fresh = True
-        self._compensate_force()
-
-    def _compensate_force(self) -> None:
-        """Bias and tool gravity off the raw wrench, at the sensor's nominal rotation."""
-        r = kin.fk_rotation(self.q_meas, self.kin)
-        self.wrench_n = self.force_model.compensate(self.force_n, r)
-        self.force_base_n = to_base(r, self.wrench_n)
 
     def _poll_pendant(self) -> None:
         for _ in range(self.cfg.max_commands_per_tick):
