@@ -11,6 +11,12 @@ implicitly, so hard bone never forces a small step.
 Material removal clears the voxels whose centres lie inside the burr sphere; every removal
 position is recorded (the swept-sphere record), from which `overcut_m` computes how far the cut
 went outside a planned cavity exactly (sphere sweep against the cavity's signed distance).
+
+The grid lives in the bone's own frame: the base frame as the block was placed.  Two plant
+events change the bone after that: `scale_region` makes a ball of it harder (a local hard
+spot), and `set_displacement` moves the whole block rigidly (the femur slipping in its
+fixator).  Queries take base-frame points and the swept record stays in the bone's frame, so
+a cavity cut in the wrong place of a slipped bone shows as overcut against the plan.
 """
 
 from __future__ import annotations
@@ -52,6 +58,9 @@ class Bone:
         self.hardness_scale = 1.0     # "hard bone" plant event multiplies the field
         self.swept: list[tuple[float, float, float, float]] = []  # (x, y, z, radius)
         self.bbox = (*spec.bone_min_m, *spec.bone_max_m)
+        # Rigid displacement of the block (p_base = R p_bone + o); None while in place.
+        self._moved: tuple[tuple[tuple[float, float, float], ...],
+                           tuple[float, float, float]] | None = None
         self._samples = _sphere_samples()
         # Unit directions (lattice points pushed to the sphere) for shell sampling.
         self.directions = [(x / n, y / n, z / n) for x, y, z in self._samples
@@ -75,7 +84,86 @@ class Bone:
             self._hardness = np.broadcast_to(grid, self.shape).copy()
         return self._hardness
 
+    def set_displacement(self, rotation: tuple[tuple[float, float, float], ...],
+                         origin_m: tuple[float, float, float]) -> None:
+        """Move the block rigidly: a bone-frame point p is at R p + origin in the base frame
+        (identity and zero: back in place)."""
+        identity = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+        o = tuple(float(v) for v in origin_m)
+        if tuple(map(tuple, rotation)) == identity and not any(o):
+            self._moved = None
+            self.bbox = (*self.spec.bone_min_m, *self.spec.bone_max_m)
+            return
+        r = tuple(tuple(float(v) for v in row) for row in rotation)
+        self._moved = (r, o)  # type: ignore[assignment]
+        lo, hi = self.spec.bone_min_m, self.spec.bone_max_m
+        corners = [self.to_base((x, y, z)) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                   for z in (lo[2], hi[2])]
+        self.bbox = (*(min(c[a] for c in corners) for a in range(3)),
+                     *(max(c[a] for c in corners) for a in range(3)))
+
+    def to_base(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
+        """A bone-frame point in the base frame (the block's displacement applied)."""
+        if self._moved is None:
+            return (float(p[0]), float(p[1]), float(p[2]))
+        r, o = self._moved
+        return tuple(r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + o[i]  # type: ignore
+                     for i in range(3))
+
+    def to_bone(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """A base-frame point in the bone's frame (R^T (p - o))."""
+        if self._moved is None:
+            return (x, y, z)
+        r, o = self._moved
+        dx, dy, dz = x - o[0], y - o[1], z - o[2]
+        return (r[0][0] * dx + r[1][0] * dy + r[2][0] * dz,
+                r[0][1] * dx + r[1][1] * dy + r[2][1] * dz,
+                r[0][2] * dx + r[1][2] * dy + r[2][2] * dz)
+
+    def scale_region(self, centre_m: tuple[float, float, float], radius_m: float,
+                     scale: float) -> Callable[[], None]:
+        """Multiply the hardness of the voxels whose centres lie within `radius_m` of
+        `centre_m` (bone frame) by `scale`: a local hard spot.  Returns the function that
+        gives the still-uncut voxels of the region their hardness back."""
+        if not (radius_m > 0 and scale > 0):
+            raise ValueError("scale_region: radius_m and scale must be > 0")
+        x, y, z = (float(v) for v in centre_m)
+        sl, mask = self._ball(x, y, z, radius_m)
+        if mask is None:
+            return lambda: None
+        block = self.hardness[sl]
+        before = block[mask].copy()
+        block[mask] = before * np.float32(scale)
+
+        def restore() -> None:
+            b = self.hardness[sl]
+            cut = b[mask] == 0.0
+            b[mask] = np.where(cut, 0.0, before)
+
+        return restore
+
+    def _ball(self, x: float, y: float, z: float,
+              r: float) -> tuple[tuple[slice, slice, slice], np.ndarray | None]:
+        """Index box and mask of the voxels whose centres are within r of (x, y, z), bone
+        frame (mask None: none of them)."""
+        i0 = max(int((x - r - self.lo[0]) / self.voxel), 0)
+        j0 = max(int((y - r - self.lo[1]) / self.voxel), 0)
+        k0 = max(int((z - r - self.lo[2]) / self.voxel), 0)
+        i1 = min(int((x + r - self.lo[0]) / self.voxel) + 1, self.shape[0])
+        j1 = min(int((y + r - self.lo[1]) / self.voxel) + 1, self.shape[1])
+        k1 = min(int((z + r - self.lo[2]) / self.voxel) + 1, self.shape[2])
+        sl = (slice(i0, i1), slice(j0, j1), slice(k0, k1))
+        if i0 >= i1 or j0 >= j1 or k0 >= k1:
+            return sl, None
+        ci = self.lo[0] + (np.arange(i0, i1) + 0.5) * self.voxel - x
+        cj = self.lo[1] + (np.arange(j0, j1) + 0.5) * self.voxel - y
+        ck = self.lo[2] + (np.arange(k0, k1) + 0.5) * self.voxel - z
+        return sl, (ci[:, None, None] ** 2 + cj[None, :, None] ** 2
+                    + ck[None, None, :] ** 2) <= r * r
+
     def _index(self, x: float, y: float, z: float) -> tuple[int, int, int] | None:
+        if self._moved is not None:
+            x, y, z = self.to_bone(x, y, z)
         i = int((x - self.lo[0]) / self.voxel)
         j = int((y - self.lo[1]) / self.voxel)
         k = int((z - self.lo[2]) / self.voxel)
@@ -102,21 +190,15 @@ class Bone:
         return total / len(self._samples)
 
     def remove_sphere(self, x: float, y: float, z: float, r: float) -> float:
-        """Clear the voxels whose centres are inside the sphere; returns removed volume m^3."""
+        """Clear the voxels whose centres are inside the sphere (centre in the base frame);
+        returns the removed volume m^3.  The swept record keeps the centre in the bone's
+        frame."""
+        x, y, z = self.to_bone(x, y, z)
         self.swept.append((x, y, z, r))
-        i0 = max(int((x - r - self.lo[0]) / self.voxel), 0)
-        j0 = max(int((y - r - self.lo[1]) / self.voxel), 0)
-        k0 = max(int((z - r - self.lo[2]) / self.voxel), 0)
-        i1 = min(int((x + r - self.lo[0]) / self.voxel) + 1, self.shape[0])
-        j1 = min(int((y + r - self.lo[1]) / self.voxel) + 1, self.shape[1])
-        k1 = min(int((z + r - self.lo[2]) / self.voxel) + 1, self.shape[2])
-        if i0 >= i1 or j0 >= j1 or k0 >= k1:
+        sl, mask = self._ball(x, y, z, r)
+        if mask is None:
             return 0.0
-        ci = self.lo[0] + (np.arange(i0, i1) + 0.5) * self.voxel - x
-        cj = self.lo[1] + (np.arange(j0, j1) + 0.5) * self.voxel - y
-        ck = self.lo[2] + (np.arange(k0, k1) + 0.5) * self.voxel - z
-        mask = (ci[:, None, None] ** 2 + cj[None, :, None] ** 2 + ck[None, None, :] ** 2) <= r * r
-        block = self.hardness[i0:i1, j0:j1, k0:k1]
+        block = self.hardness[sl]
         n = int(np.count_nonzero(block[mask]))
         block[mask] = 0.0
         return n * self.voxel ** 3

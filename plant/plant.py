@@ -24,9 +24,10 @@ from typing import NamedTuple
 import numpy as np
 
 from plant import kinematics
-from plant.config import PITCH, PlantConfig, Z
+from plant.config import PITCH, PlantConfig, ToolSpec, Z
 from plant.contact import Primitive
 from plant.drives import Drives
+from plant.events import PlantEvents
 from plant.free_space import NO_FREE, free_cube
 from plant.sensors import Encoders, ForceSensor, tool_compliance_flange
 from plant.tool_contact import ToolContact
@@ -50,7 +51,7 @@ class JointConst(NamedTuple):
     upper: float
 
 
-class Plant:
+class Plant(PlantEvents):
     """Continuous-time physics with `advance_to(t_ns)`; inputs are zero-order held."""
 
     def __init__(self, cfg: PlantConfig, rng: np.random.Generator) -> None:
@@ -110,8 +111,12 @@ class Plant:
     def select_tool(self, name: str) -> None:
         """Mount a tool (ball_probe, cutter): sets the tool transform and its compliance."""
         tool = self.cfg.tool(name)
-        self._tool = tool
         self._tool_name = name
+        self._mount(tool)
+
+    def _mount(self, tool: ToolSpec) -> None:
+        """Put `tool` (a spec, maybe a broken one) on the flange: its transform, compliance."""
+        self._tool = tool
         eo = self.cfg.errors.tool_offset_m
         self._toff = tuple(a + b for a, b in zip(tool.offset_m, eo, strict=True))
         self._contact.set_tool(tool, tool_compliance_flange(
