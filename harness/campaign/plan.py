@@ -26,23 +26,24 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from harness import tomlfile
 from harness.config import apply_overrides
 from harness.errors import UsageError
 from harness.faults import get as get_fault
 from harness.faults.spec import make_spec, parse_trigger
 from harness.run import RunSpec, check_faults
-from harness.scenario_file import _flatten
 from harness.scenarios import get as get_scenario
 
 _TOP = {"name", "description", "scenario", "scenarios", "seeds", "max_sim_s", "triggers",
         "set", "faults"}
+DEFAULT_BUDGET_S = 600.0   # max_sim_s of a run when the file gives none
 _FAULT = {"type", "params", "grid", "random", "triggers", "for_s"}
 
 
@@ -75,6 +76,14 @@ def run_id(spec: RunSpec) -> str:
     digest = hashlib.sha1(blob.encode()).hexdigest()[:8]
     kind = spec.faults[0].partition(":")[0].partition("@")[0] if spec.faults else "golden"
     return f"{spec.scenario}-s{spec.seed}-{kind}-{digest}"
+
+
+def grid_points(grid: dict[str, Sequence[Any]]) -> list[dict[str, Any]]:
+    """Every combination of the grid's values, one dict per point: the last key varies
+    fastest (campaign parameter grids and jitter sweeps expand the same way)."""
+    keys = list(grid)
+    return [dict(zip(keys, combo, strict=True))
+            for combo in itertools.product(*(grid[k] for k in keys))]
 
 
 def _seeds(where: str, value: Any) -> list[int]:
@@ -120,9 +129,7 @@ def _param_sets(where: str, entry: dict[str, Any], ftype: str) -> list[dict[str,
         for k, vals in grid.items():
             if not isinstance(vals, list) or not vals:
                 raise UsageError(f"{where}.grid.{k}: empty grid (a non-empty list of values)")
-        keys = list(grid)
-        return [{**fixed, **dict(zip(keys, combo, strict=True))}
-                for combo in itertools.product(*(grid[k] for k in keys))]
+        return [{**fixed, **point} for point in grid_points(grid)]
     if rand is not None:
         if not isinstance(rand, dict) or not isinstance(rand.get("n"), int) or rand["n"] < 1:
             raise UsageError(f"{where}.random.n: a positive integer number of samples")
@@ -152,17 +159,8 @@ def _param_sets(where: str, entry: dict[str, Any], ftype: str) -> list[dict[str,
 def load(path: Path) -> Campaign:
     """Parse, check and expand a campaign file; any problem is a UsageError naming the key."""
     where = str(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise UsageError(f"{where}: no such campaign file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{where}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"{where}: not valid TOML: {exc}") from None
-    unknown = sorted(set(data) - _TOP)
-    if unknown:
-        raise UsageError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(_TOP))})")
+    data = tomlfile.read(path, "campaign")
+    tomlfile.check_keys(where, data, _TOP)
     if "scenario" in data and "scenarios" in data:
         raise UsageError(f"{where}: give scenario or scenarios, not both")
     scenarios = _str_list(where, "scenarios", data.get("scenarios", data.get("scenario", [])))
@@ -172,14 +170,8 @@ def load(path: Path) -> Campaign:
         except UsageError as exc:
             raise UsageError(f"{where}: scenarios: {exc}") from None
     seeds = _seeds(where, data.get("seeds", [0]))
-    max_sim = data.get("max_sim_s", 600.0)
-    if not isinstance(max_sim, (int, float)) or isinstance(max_sim, bool) or max_sim <= 0:
-        raise UsageError(f"{where}: max_sim_s: a positive number of seconds")
-    table = data.get("set", {})
-    if not isinstance(table, dict):
-        raise UsageError(f"{where}: set: must be a table")
-    flat: list[tuple[str, Any]] = []
-    _flatten("", table, flat)
+    max_sim = tomlfile.budget_s(where, data, DEFAULT_BUDGET_S)
+    flat = tomlfile.set_table(where, data)
     from emulator.config import SystemConfig
 
     try:
@@ -194,9 +186,7 @@ def load(path: Path) -> Campaign:
     fault_texts: list[str] = []
     for i, entry in enumerate(faults):
         fw = f"{where}: faults[{i}]"
-        bad = sorted(set(entry) - _FAULT)
-        if bad:
-            raise UsageError(f"{fw}: unknown key {bad[0]!r} (known: {', '.join(sorted(_FAULT))})")
+        tomlfile.check_keys(fw, entry, _FAULT)
         ftype = entry.get("type")
         if not isinstance(ftype, str):
             raise UsageError(f"{fw}.type: the fault type's name (see robodoc-emu faults)")

@@ -30,33 +30,24 @@ HELP = "run a fault-injection campaign (local processes or a Dask cluster)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", type=Path, help="campaign .toml file")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output directory (default campaigns/<campaign name>)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local worker processes (default: the CPU count)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask distributed scheduler, e.g. tcp://host:8786")
-    p.add_argument("--resume", action="store_true",
-                   help="finish the campaign in --out: skip the runs already in results.jsonl")
+    from harness.campaign.options import add_runner_arguments
+
+    add_runner_arguments(p, "campaign", "campaigns/<campaign name>")
     p.add_argument("--limit", type=int, default=None, metavar="N",
                    help="run only the first N runs of the plan")
     p.add_argument("--dry-run", action="store_true", help="list the plan and exit")
     p.add_argument("--replay", default=None, metavar="RUN_ID",
                    help="rerun one run of the plan into OUT/replay/RUN_ID (trace, summary)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def main(args: argparse.Namespace) -> int:
     from harness.campaign import report
+    from harness.campaign.options import check_runner_arguments
     from harness.campaign.plan import load
     from harness.campaign.results import RESULTS, read_results
     from harness.campaign.runner import plan_lines, run_campaign
 
-    if args.workers is not None and args.workers < 1:
-        raise UsageError("--workers must be at least 1")
-    if args.workers is not None and args.scheduler:
-        raise UsageError("--workers and --scheduler are exclusive (the cluster has its own)")
+    check_runner_arguments(args)
     campaign = load(args.file)
     out = args.out or Path("campaigns") / campaign.name
     if args.dry_run:

@@ -22,34 +22,23 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from harness.errors import UsageError
-
 HELP = "sweep timing parameters over a scenario (seeds per point); results, figures"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", type=Path, help="study .toml file")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output directory (default jitter/<study name>)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local worker processes (default: the CPU count)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask distributed scheduler, e.g. tcp://host:8786")
-    p.add_argument("--resume", action="store_true",
-                   help="finish the study in --out: skip the runs already done")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from harness.campaign.options import add_runner_arguments
+
+    add_runner_arguments(p, "study", "jitter/<study name>")
 
 
 def main(args: argparse.Namespace) -> int:
+    from harness.campaign.options import check_runner_arguments
     from harness.campaign.results import RESULTS, read_results
     from harness.campaign.runner import run_campaign
     from harness.jitter import figures, results
     from harness.jitter.study import load
 
-    if args.workers is not None and args.workers < 1:
-        raise UsageError("--workers must be at least 1")
-    if args.workers is not None and args.scheduler:
-        raise UsageError("--workers and --scheduler are exclusive (the cluster has its own)")
+    check_runner_arguments(args)
     study = load(args.file)
     out = args.out or Path("jitter") / study.name
     run = run_campaign(study.campaign(), out, workers=args.workers, scheduler=args.scheduler,

@@ -7,48 +7,23 @@ python-can finds its interfaces.  `robodoc-emu faults` and docs/faults.md list t
 
 from __future__ import annotations
 
-import importlib
-from importlib.metadata import entry_points
-
-from harness.errors import UsageError
 from harness.faults.base import Fault
+from harness.registry import Registry
 
-REGISTRY: dict[str, type[Fault]] = {}
 _BUILTIN_MODULES = ("harness.faults.can", "harness.faults.sensors", "harness.faults.boards",
                     "harness.faults.plant")
-_loaded = False
-
-
-def register(cls: type[Fault]) -> type[Fault]:
-    """Class decorator: make a fault type known by its `name`."""
-    if not cls.name:
-        raise ValueError(f"{cls.__name__} has no name")
-    if cls.name in REGISTRY and REGISTRY[cls.name] is not cls:
-        raise ValueError(f"fault {cls.name!r} registered twice")
-    REGISTRY[cls.name] = cls
-    return cls
-
-
-def _load() -> None:
-    global _loaded
-    if _loaded:
-        return
-    _loaded = True
-    for mod in _BUILTIN_MODULES:
-        importlib.import_module(mod)
-    for ep in entry_points(group="robodoc_emu.faults"):
-        register(ep.load())
+_FAULTS: Registry[type[Fault]] = Registry(
+    "fault", "robodoc_emu.faults", _BUILTIN_MODULES,
+    lambda name, _known: f"unknown fault {name!r} (see robodoc-emu faults)")
+REGISTRY = _FAULTS.table
+register = _FAULTS.register   # class decorator: make a fault type known by its `name`
 
 
 def all_faults() -> dict[str, type[Fault]]:
     """The catalog, sorted by name."""
-    _load()
-    return dict(sorted(REGISTRY.items()))
+    return _FAULTS.all()
 
 
 def get(name: str) -> type[Fault]:
-    _load()
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise UsageError(f"unknown fault {name!r} (see robodoc-emu faults)") from None
+    """The fault type called `name` (UsageError if there is none)."""
+    return _FAULTS.get(name)

@@ -22,16 +22,21 @@ each with a stable id (the campaign runner's), so a point's runs are replayable 
 
 from __future__ import annotations
 
-import itertools
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from harness.campaign.plan import Campaign, PlannedRun, _seeds, run_id
+from harness import tomlfile
+from harness.campaign.plan import (
+    DEFAULT_BUDGET_S,
+    Campaign,
+    PlannedRun,
+    _seeds,
+    grid_points,
+    run_id,
+)
 from harness.errors import UsageError
 from harness.run import RunSpec, configure
-from harness.scenario_file import _flatten
 from harness.scenarios import get as get_scenario
 
 _TOP = {"name", "description", "scenario", "seeds", "max_sim_s", "set", "sweep",
@@ -81,9 +86,7 @@ def _sweep(where: str, i: int, entry: Any) -> Sweep:
     sw = f"{where}: sweep[{i}]"
     if not isinstance(entry, dict):
         raise UsageError(f"{sw}: must be a table")
-    bad = sorted(set(entry) - _SWEEP)
-    if bad:
-        raise UsageError(f"{sw}: unknown key {bad[0]!r} (known: {', '.join(sorted(_SWEEP))})")
+    tomlfile.check_keys(sw, entry, _SWEEP)
     key = entry.get("key")
     if not isinstance(key, str) or not key:
         raise UsageError(f"{sw}.key: the configuration key to sweep, e.g. pc.rt.latency_std_ns")
@@ -106,17 +109,8 @@ def _sweep(where: str, i: int, entry: Any) -> Sweep:
 def load(path: Path) -> Study:
     """Parse, check and expand a study file; any problem is a UsageError naming the key."""
     where = str(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise UsageError(f"{where}: no such study file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{where}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"{where}: not valid TOML: {exc}") from None
-    unknown = sorted(set(data) - _TOP)
-    if unknown:
-        raise UsageError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(_TOP))})")
+    data = tomlfile.read(path, "study")
+    tomlfile.check_keys(where, data, _TOP)
     scenario = data.get("scenario")
     if not isinstance(scenario, str):
         raise UsageError(f"{where}: scenario: the scenario's name (see robodoc-emu scenarios)")
@@ -125,14 +119,8 @@ def load(path: Path) -> Study:
     except UsageError as exc:
         raise UsageError(f"{where}: scenario: {exc}") from None
     seeds = tuple(_seeds(where, data.get("seeds", [0])))
-    max_sim = data.get("max_sim_s", 600.0)
-    if not isinstance(max_sim, (int, float)) or isinstance(max_sim, bool) or max_sim <= 0:
-        raise UsageError(f"{where}: max_sim_s: a positive number of seconds")
-    table = data.get("set", {})
-    if not isinstance(table, dict):
-        raise UsageError(f"{where}: set: must be a table")
-    base: list[tuple[str, Any]] = []
-    _flatten("", table, base)
+    max_sim = tomlfile.budget_s(where, data, DEFAULT_BUDGET_S)
+    base = tomlfile.set_table(where, data)
     raw = data.get("sweep")
     if not isinstance(raw, list) or not 1 <= len(raw) <= 2:
         raise UsageError(f"{where}: sweep: one or two [[sweep]] tables")
@@ -142,7 +130,8 @@ def load(path: Path) -> Study:
     swept = {s.key for s in sweeps}
     base = [(k, v) for k, v in base if k not in swept]  # a sweep overrides [set]
     points = []
-    for i, combo in enumerate(itertools.product(*(s.values for s in sweeps))):
+    for i, point in enumerate(grid_points({s.key: s.values for s in sweeps})):
+        combo = tuple(point[s.key] for s in sweeps)
         overrides = (*base, *((s.key, v) for s, v in zip(sweeps, combo, strict=True)))
         runs = []
         for seed in seeds:

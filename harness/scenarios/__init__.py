@@ -3,53 +3,30 @@
 
 from __future__ import annotations
 
-import importlib
-from importlib.metadata import entry_points
-
-from harness.errors import UsageError
+from harness.registry import Registry
 from harness.scenarios.base import Scenario
 
-REGISTRY: dict[str, type[Scenario]] = {}
 _BUILTIN_MODULES = ("harness.scenarios.move", "harness.scenarios.mill", "harness.scenarios.full",
                     "harness.scenarios.obstacle", "harness.scenarios.jog", "harness.scenarios.loop",
                     "harness.scenarios.point_of_contact", "harness.scenarios.cylinder_centre",
                     "harness.scenarios.calibration", "harness.scenarios.pin_registration",
                     "harness.scenarios.guide", "harness.scenarios.fcomply_contact",
                     "harness.scenarios.contact_hold")
-_loaded = False
-
-
-def register(cls: type[Scenario]) -> type[Scenario]:
-    """Class decorator: make a scenario known by its `name`."""
-    if cls.name in REGISTRY and REGISTRY[cls.name] is not cls:
-        raise ValueError(f"scenario {cls.name!r} registered twice")
-    REGISTRY[cls.name] = cls
-    return cls
-
-
-def _load() -> None:
-    global _loaded
-    if _loaded:
-        return
-    _loaded = True
-    for mod in _BUILTIN_MODULES:
-        importlib.import_module(mod)
-    for ep in entry_points(group="robodoc_emu.scenarios"):
-        register(ep.load())
+_SCENARIOS: Registry[type[Scenario]] = Registry(
+    "scenario", "robodoc_emu.scenarios", _BUILTIN_MODULES,
+    lambda name, known: f"unknown scenario {name!r} (known: {', '.join(known)})")
+REGISTRY = _SCENARIOS.table
+register = _SCENARIOS.register   # class decorator: make a scenario known by its `name`
 
 
 def all_scenarios() -> dict[str, type[Scenario]]:
-    _load()
-    return dict(sorted(REGISTRY.items()))
+    """Every scenario, sorted by name."""
+    return _SCENARIOS.all()
 
 
 def get(name: str) -> type[Scenario]:
-    _load()
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise UsageError(f"unknown scenario {name!r} (known: {', '.join(sorted(REGISTRY))})") \
-            from None
+    """The scenario called `name` (UsageError if there is none)."""
+    return _SCENARIOS.get(name)
 
 
 DEFAULT_SCENARIO = "move"  # until the full procedure exists
