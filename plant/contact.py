@@ -1,10 +1,11 @@
 """Contact primitives: geometry queries of a tool sphere against rigid solids.
 
 Each primitive answers `query(x, y, z, r)` for a sphere of radius r centred at (x, y, z) with a
-list of contacts `(penetration_m, nx, ny, nz, key)`: penetration > 0 means overlap, n is the unit
-surface normal pointing out of the solid (the direction the solid pushes the sphere), key names
-the contact (for its friction anchor).  Queries are cheap and allocation-light: each primitive
-has an axis-aligned bounding box and the environment skips it unless the sphere is inside the box.
+list of contacts `(penetration_m, nx, ny, nz, key, curvature, axis)` (`Contact`): penetration
+> 0 means overlap, n is the unit surface normal pointing out of the solid (the direction the
+solid pushes the sphere), key names the contact (for its friction anchor).  Queries are cheap
+and allocation-light: each primitive has an axis-aligned bounding box and the environment skips
+it unless the sphere is inside the box.
 
 Material numbers (penalty stiffness, friction, Hunt-Crossley damping) live on the primitive so
 that a retractor can be soft and a titanium pin stiff.
@@ -16,10 +17,14 @@ import math
 from dataclasses import dataclass
 
 INF = float("inf")
-# (penetration, nx, ny, nz, key, azimuthal curvature): the last is d n / d s along the
-# horizontal direction perpendicular to n (z x n), non-zero for solids of revolution, where it
-# is n_rho / rho.  Near a socket's axis it is large, and the tool solve needs it as a stiffness.
-Contact = tuple[float, float, float, float, str, float]
+# (penetration, nx, ny, nz, key, azimuthal curvature, axis): the curvature is d n / d s along
+# the direction a = u x n / |u x n| perpendicular to n and to the solid's axis of revolution u
+# (the last entry, unit, base frame; Z_AXIS for an unmoved solid), non-zero for solids of
+# revolution, where it is n_rho / rho: there d n / d s = (n_rho / rho) a.  Near a socket's
+# axis it is large, and the tool solve needs it as a stiffness (-f_n kappa a a^T).
+Vec3 = tuple[float, float, float]
+Contact = tuple[float, float, float, float, str, float, Vec3]
+Z_AXIS: Vec3 = (0.0, 0.0, 1.0)
 
 
 def _near_contact(inside: bool, d2: float, dr: float, dh: float, r: float, ex: float,
@@ -36,7 +41,7 @@ def _near_contact(inside: bool, d2: float, dr: float, dh: float, r: float, ex: f
     else:
         nr, nh = 0.0, 1.0
     pen = r + d if inside else r - d
-    return (pen, nr * ex, nr * ey, nh, key, nr / max(rho, 1e-7))
+    return (pen, nr * ex, nr * ey, nh, key, nr / max(rho, 1e-7), Z_AXIS)
 
 
 @dataclass
@@ -89,7 +94,7 @@ class Plane(Primitive):
         pen = r - (self.nx * x + self.ny * y + self.nz * z - self.d)
         if pen <= 0.0:
             return []
-        return [(pen, self.nx, self.ny, self.nz, self._key, 0.0)]
+        return [(pen, self.nx, self.ny, self.nz, self._key, 0.0, Z_AXIS)]
 
     def clearance(self, x: float, y: float, z: float, r: float) -> float:
         """How far the sphere centre may move (any direction) before touching (0: touching)."""
@@ -121,13 +126,13 @@ class Box(Primitive):
             if d2 >= r * r:
                 return []
             d = math.sqrt(d2)
-            return [(r - d, dx / d, dy / d, dz / d, self._key, 0.0)]
+            return [(r - d, dx / d, dy / d, dz / d, self._key, 0.0, Z_AXIS)]
         # Centre inside: push out through the nearest face.
         faces = ((x - lx, -1.0, 0.0, 0.0), (hx - x, 1.0, 0.0, 0.0),
                  (y - ly, 0.0, -1.0, 0.0), (hy - y, 0.0, 1.0, 0.0),
                  (z - lz, 0.0, 0.0, -1.0), (hz - z, 0.0, 0.0, 1.0))
         dmin, nx, ny, nz = min(faces)
-        return [(r + dmin, nx, ny, nz, self._key, 0.0)]
+        return [(r + dmin, nx, ny, nz, self._key, 0.0, Z_AXIS)]
 
     def clearance(self, x: float, y: float, z: float, r: float) -> float:
         """How far the sphere centre may move (any direction) before touching (0: touching)."""
@@ -224,7 +229,7 @@ class _Axisymmetric(Primitive):
                 nr, nh = drm / dm, dhm / dm
                 # nr is along +rho of the mirrored point, i.e. along -e of the real one.
                 out.append((r - dm, -nr * ex, -nr * ey, nh, self._keys[1],
-                            -nr / max(rho, 1e-7)))
+                            -nr / max(rho, 1e-7), Z_AXIS))
         return out
 
 

@@ -3,9 +3,9 @@
 Used for the femur block in an arbitrary pose and for tilted locator pins: the inner primitive
 answers in its own frame (where its axis is z and its boxes are axis-aligned) and the normals
 come back rotated.  Distances are invariant under the transform, so penetration and clearance
-need no change.  The azimuthal-curvature term of an axisymmetric inner primitive is defined
-about the vertical (`plant.contact.Contact`); for a rotated primitive it is dropped (0), which
-only removes a geometric-stiffness term from the tool solve's Jacobian, not a force.
+need no change, and neither does the azimuthal curvature of an axisymmetric inner primitive:
+its axis of revolution (`plant.contact.Contact`) is rotated with the normal, so the tool solve
+gets the geometric stiffness of a tilted socket about the socket's own axis.
 """
 
 from __future__ import annotations
@@ -83,10 +83,13 @@ class Posed(Primitive):
         lx, ly, lz = self.local(x, y, z)
         out = []
         m = self.r
-        for pen, nx, ny, nz, key, _kaz in self.inner.query(lx, ly, lz, r):
+        for pen, nx, ny, nz, key, kaz, (ux, uy, uz) in self.inner.query(lx, ly, lz, r):
             out.append((pen, m[0][0] * nx + m[0][1] * ny + m[0][2] * nz,
                         m[1][0] * nx + m[1][1] * ny + m[1][2] * nz,
-                        m[2][0] * nx + m[2][1] * ny + m[2][2] * nz, key, 0.0))
+                        m[2][0] * nx + m[2][1] * ny + m[2][2] * nz, key, kaz,
+                        (m[0][0] * ux + m[0][1] * uy + m[0][2] * uz,
+                         m[1][0] * ux + m[1][1] * uy + m[1][2] * uz,
+                         m[2][0] * ux + m[2][1] * uy + m[2][2] * uz)))
         return out
 
     def clearance(self, x: float, y: float, z: float, r: float) -> float:

@@ -326,7 +326,7 @@ class ToolContact:
             fx = fy = fz = 0.0
             k00 = k01 = k02 = k11 = k12 = k22 = 0.0
             slide = []
-            for (pen, nx, ny, nz, _key, kaz), mat, mat_key in contacts:
+            for (pen, nx, ny, nz, _key, kaz, (ux, uy, uz)), mat, mat_key in contacts:
                 kn = mat.stiffness_n_per_m
                 fn = kn * pen
                 fx += fn * nx
@@ -341,14 +341,20 @@ class ToolContact:
                 k12 += ky_ * nz
                 k22 += kn * nz * nz
                 if kaz:
-                    # Geometric stiffness of a normal that turns with the azimuth
-                    # (d F / d p = fn * kaz * a a^T, a = z x n normalised).
-                    hn = nx * nx + ny * ny
+                    # Geometric stiffness of a normal that turns with the azimuth about the
+                    # solid's axis u (d F / d p = fn * kaz * a a^T, a = u x n normalised;
+                    # for u = z the products below are the vertical case's, bit for bit).
+                    ax_, ay_, az_ = uy * nz - uz * ny, uz * nx - ux * nz, ux * ny - uy * nx
+                    hn = ax_ * ax_ + ay_ * ay_ + az_ * az_
                     if hn > 1e-18:
                         kg = -fn * kaz / hn
-                        k00 += kg * ny * ny
-                        k01 -= kg * nx * ny
-                        k11 += kg * nx * nx
+                        kgx, kgy = kg * ax_, kg * ay_
+                        k00 += kgx * ax_
+                        k01 += kgy * ax_
+                        k02 += kgx * az_
+                        k11 += kgy * ay_
+                        k12 += kgy * az_
+                        k22 += kg * az_ * az_
                 a = None
                 best = 0.7       # normals within ~45 degrees are the same contact
                 for anx, any_, anz, apt in anchors.get(mat_key, ()):
@@ -406,7 +412,7 @@ class ToolContact:
         # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
         # zero at zero penetration so there is no force jump at impact.
         recs = []
-        for (pen, nx, ny, nz, key, _), mat, _name in contacts:
+        for (pen, nx, ny, nz, key, _, _u), mat, _name in contacts:
             fn = mat.stiffness_n_per_m * pen
             vin = -(vtx * nx + vty * ny + vtz * nz)
             fd = fn * mat.damping_s_per_m * vin
@@ -444,7 +450,8 @@ class ToolContact:
                 if math.sqrt(c2) - math.sqrt(ax * ax + ay * ay + az * az) <= rho:
                     return None
         recs = []
-        for ((pen, nx, ny, nz, key, _), mat, _name), sl in zip(contacts, slide, strict=True):
+        for ((pen, nx, ny, nz, key, _, _u), mat, _name), sl in zip(contacts, slide,
+                                                                   strict=True):
             if pen <= 2.0 * rho:
                 return None
             et = math.sqrt(sl[4] * sl[4] + sl[5] * sl[5] + sl[6] * sl[6])

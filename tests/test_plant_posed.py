@@ -70,3 +70,68 @@ def test_moved_femur_places_pins_by_the_pose() -> None:
         # a ball at the seat touches the cone and nothing deeper
         pen = max(c[0] for c in pin.query(*seat, 0.0015))
         assert abs(pen) < 1e-9
+
+
+def _penalty_force(prims, p: np.ndarray, r: float) -> np.ndarray:
+    """Sum of k_n pen n over the primitives' contacts at sphere centre p (no friction)."""
+    f = np.zeros(3)
+    for prim in prims:
+        for c in prim.query(*p, r):
+            f += prim.material.stiffness_n_per_m * c[0] * np.asarray(c[1:4])
+    return f
+
+
+@pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0), (0.25, -0.3, 0.9), (-0.35, 0.1, 2.0)])
+def test_tool_solve_stiffness_of_a_ball_in_a_tilted_cone_is_the_force_law_jacobian(
+        pose: tuple[float, float, float]) -> None:
+    """The tool solve's linearised contact law K (its Newton Jacobian, also the held model)
+    equals -dF/dp by central differences of the penalty force of the pin's own queries, for
+    the unmoved pin and for tilted ones; the geometric stiffness of the cone's normals turning
+    about the pin's axis is the large term near the axis (without it the tilted cases fail)."""
+    from plant.config import PlantConfig
+    from plant.contact import Material
+    from plant.sensors import tool_compliance_flange
+    from plant.tool_contact import ToolContact
+    from plant.workspace import Workspace
+
+    cfg = PlantConfig()
+    f = cfg.femur
+    rb = cfg.tool("ball_probe").radius_m
+    # no tangential spring: the friction term drops out of K, what is left is geometry
+    mat = Material(2.0e6, 0.0, 0.3, 5.0)
+    o = np.array([0.55, 0.02, 0.1])
+    rot = rotation_zyx(*pose)
+    moved = pose != (0.0, 0.0, 0.0)
+    pin = Pin("pin", (0.0, 0.0) if moved else (o[0], o[1]), 0.0 if moved else o[2],
+              f.pin_radius_m, f.pin_length_m, f.socket_radius_m, f.socket_half_angle_rad, mat)
+    prim = Posed(pin, rot, o) if moved else pin
+    ws = Workspace()
+    ws.add(prim)
+    tool = cfg.tool("ball_probe")
+    tc = ToolContact(cfg, ws)
+    tc.set_tool(tool, tool_compliance_flange(tool, cfg.sensor, cfg.geometry.sensor_offset_m,
+                                             tool.offset_m))
+    rm = np.asarray(rot)
+    worst = 0.0
+    for rho_m in (1e-4, 3e-4, 6e-4):
+        # the rigid tool point 2 um into the seat (about 2.6 N through the tool's axial
+        # compliance), off the axis by rho in the pin's own x-y plane: the tool's bending
+        # (2e4 N/m against the cone's 2e6) leaves the ball about rho / 100 off the axis, above
+        # the 0.1 um where `plant.contact` clamps the curvature
+        local = np.array([rho_m * 0.6, rho_m * 0.8, pin.seat_height(rb) - 2e-6])
+        p0 = rm @ local + o
+        cands, cutting, _ = tc.candidates(*p0)
+        for _ in range(40):  # the quasi-static solve relaxes through its damping term
+            tc.forces(1e-3, cands, cutting, 0.0, 0.0, 0.0, *p0, 0.0, 0.0, 0.0)
+        lin = tc._lin
+        assert lin is not None, "the solve did not settle into its held model"
+        k = np.array(lin[7:13])
+        kmat = np.array([[k[0], k[1], k[2]], [k[1], k[3], k[4]], [k[2], k[4], k[5]]])
+        tip = np.array(lin[1:4])
+        h = 1e-9
+        jac = np.column_stack([(_penalty_force([prim], tip + h * e, rb)
+                                - _penalty_force([prim], tip - h * e, rb)) / (2 * h)
+                               for e in np.eye(3)])
+        scale = np.linalg.norm(jac)
+        worst = max(worst, float(np.linalg.norm(kmat + jac) / scale))
+    assert worst < 1e-6, worst
