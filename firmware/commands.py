@@ -165,6 +165,10 @@ class PointOfContact(Command):
     tare: bool = True
     retract_m: float = 0.002  # move clear of the surface afterwards
     in_contact: bool = False  # already pressed against the surface: no guarded move, no tare
+    # (m/s)/N: while dwelling, the set-point also follows the force across `direction` (zero
+    # lateral force: the tool is unbent, so the measured tool point is where the ball is);
+    # 0 holds it still across, as against a flat surface
+    lateral_gain: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -239,10 +243,22 @@ class BallInCone(Command):
     centre_index: int = -1
     top_index: int = -2
     force_n: float = 3.0
-    normal_gain: float = 1e-5  # (m/s)/N along the normal (stiff pin)
-    lateral_gain: float = 4e-4  # sideways the shaft's bending is the soft spring (2e4 N/m)
-    normal_deadband_n: float = 1.0  # Figure 2's band: lets the Z axis rest (stick-slip)
-    seat_s: float = 3.0  # force control this long, then the ball must be in contact
+    # seating: the same gain (m/s)/N and deadband on the three axes (a ball pushed by a
+    # constant force through an isotropic damper slides down a flank to the apex); bounded
+    # by the stiff seat along the normal (5.3e5 N/m: T G k = 0.48, stable)
+    seat_gain: float = 5e-5
+    seat_deadband_n: float = 0.1
+    seat_s: float = 15.0  # at most this long (a ball far up a flank slides about 0.06 mm/s)
+    # seated: contact along the normal >= seat_min_n with the lateral force <= seat_ratio
+    # times it, for seat_hold_s (on a 45-degree flank the ratio is 0.82 to 1.22)
+    seat_min_n: float = 1.0
+    seat_ratio: float = 0.25
+    seat_hold_s: float = 0.5
+    # the lateral check: push sideways (the shaft's bending, 2e4 N/m, is the soft spring)
+    # while barely moving along the normal (Figure 2's band lets the Z axis rest)
+    normal_gain: float = 1e-5
+    lateral_gain: float = 4e-4
+    normal_deadband_n: float = 1.0
     wiggle_n: float = 1.0
     wiggle_s: float = 1.5
     suspect_m: float = 3e-4  # lateral give under the wiggle above this: not a seat
@@ -257,6 +273,10 @@ class ConfirmSeat(Command):
     verb: ClassVar[str] = "confirm_seat"
     accept: bool = True
     retract_m: float = 0.005
+    # the back-away keeps the lateral force at zero (PointOfContact.lateral_gain): a shaft
+    # left bent against a flank would hold the ball on it while backing away.  Bounded by
+    # the stiff vertical seen across a pin tilted ~30 degrees (1.2e5 N/m: T G k = 0.44)
+    lateral_gain: float = 2e-4
 
 
 @dataclass(frozen=True)

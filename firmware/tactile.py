@@ -26,13 +26,14 @@ import numpy as np
 from firmware import commands as cmd
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
-from firmware.forcecontrol import step_pose
+from firmware.forcecontrol import saturate, step_pose
 from firmware.forceverbs import Dwell
 from firmware.geometry import zero_crossing
 from firmware.memory import ContactResult
 from firmware.verbs import Verb, VerbContext, register
 
 FORCE_FLOOR_N = 0.3  # a mean reading below this is out of contact (noise about 0.04 N)
+LATERAL_V_MAX_M_S = 0.001  # the lateral relaxation of a point of contact moves no faster
 
 
 def unit(v) -> np.ndarray:
@@ -135,9 +136,9 @@ class PointOfContactVerb(Verb):
         try:
             self.d = unit(c.direction)
             if (c.readings < 3 or c.samples < 1 or c.backoff_m <= 0.0 or c.settle_s < 0.0
-                    or c.min_step_m < 0.0):
+                    or c.min_step_m < 0.0 or c.lateral_gain < 0.0):
                 raise ValueError("readings >= 3, samples >= 1, backoff_m > 0, min_step_m >= 0, "
-                                 "settle_s >= 0")
+                                 "settle_s >= 0, lateral_gain >= 0")
             if c.in_contact:
                 self._dwell()
             elif c.tare:
@@ -183,6 +184,10 @@ class PointOfContactVerb(Verb):
             self._dwell()
             return False
         if self.phase == "dwell":
+            if c.lateral_gain > 0.0:
+                why = self._relax_lateral(ctx)
+                if why is not None:
+                    return self.fail(why)
             if not self.part.step(ctx):
                 return False
             f = -float(np.dot(self.part.mean_force_base[0:3], self.d))
@@ -196,6 +201,14 @@ class PointOfContactVerb(Verb):
                 return self.fail(why)
             return self.retract_left <= 0.0
         return self.fail(f"bad phase {self.phase}")  # pragma: no cover
+
+    def _relax_lateral(self, ctx: VerbContext) -> str | None:
+        """Damping control across d with zero desired force (Figure 2 without the band):
+        the set-point moves with the world's lateral push until the tool is unbent."""
+        f = np.asarray(ctx.force_base_n[0:3])
+        lat = f - float(f @ self.d) * self.d
+        v = saturate(self.command.lateral_gain * lat, LATERAL_V_MAX_M_S)
+        return shift(ctx, v * ctx.dt_s)
 
     def _reading(self, ctx: VerbContext, s: float, f: float) -> bool:
         c = self.command
