@@ -1,7 +1,11 @@
 """The `mill` verb: mill a planned cavity with force-controlled velocity (paper section 5).
 
-The operator's `MillCavity` command carries the plan's cavity (CT frame), the registration
-(CT -> base) and the milling settings.  The verb
+The operator's `MillCavity` command carries the plan's cavity (CT frame) and the milling
+settings, and either a CT -> base transform or none: then the verb mills with the registration
+the PC found from the pins (`register`, kept in the PC's memory), as in the procedure.  The
+cavity's entry axis (CT z) may lean up to `MAX_ENTRY_TILT_RAD` from the vertical: the burr stays
+vertical, and a ball burr cuts the same sphere about its centre whatever its axis, so the
+rigidly moved path mills the rigidly moved cavity.  The verb
 
 1. generates the cut path (`firmware.cutpath`) and checks every waypoint is reachable within
    the joint limits, before anything moves;
@@ -28,6 +32,7 @@ from typing import ClassVar
 from firmware import kinematics as kin
 from firmware.commands import Command
 from firmware.cutpath import Cavity, CtPose, cut_path
+from firmware.registration import Registration
 from firmware.timewarp import TimeWarp, WarpGains, WarpLimits, derive_gains
 from firmware.trajectory import Trajectory, plan_line
 from firmware.verbs import Verb, VerbContext, register
@@ -94,14 +99,17 @@ class MillSettings:
         return self.feed_margin * self.max_force_n / self.hardest_bone_n_s_per_m
 
 
+MAX_ENTRY_TILT_RAD = math.radians(15.0)  # the femur may lean this far; the shaft clears the wall
+
+
 @dataclass(frozen=True)
 class MillCavity(Command):
-    """Mill `cavity` (CT frame) registered by `ct_pose`, with `settings`; the burr stays
-    vertical (pitch 0) at yaw `yaw_rad`."""
+    """Mill `cavity` (CT frame) placed by `ct_pose` (None: the PC's registration from the
+    pins), with `settings`; the burr stays vertical (pitch 0) at yaw `yaw_rad`."""
 
     verb: ClassVar[str] = "mill"
     cavity: Cavity = Cavity((0.0, 0.0, 0.0), (0.01, 0.01, 0.01), 0.003)
-    ct_pose: CtPose = CtPose()
+    ct_pose: CtPose | None = None
     settings: MillSettings = MillSettings()
     yaw_rad: float = 0.0
 
@@ -130,16 +138,23 @@ class MillVerb(Verb):
     def start(self, ctx: VerbContext) -> bool:
         c: MillCavity = self.command
         s = c.settings
-        rot = c.ct_pose.rotation
-        if abs(rot[2][2] - 1.0) > 1e-6:
-            self.reason = "the cavity's entry axis (CT z) must be vertical in the base frame"
+        pose = c.ct_pose
+        if pose is None:
+            reg = ctx.memory.registration
+            if not isinstance(reg, Registration):
+                self.reason = "no registration: find the pins and register first"
+                return False
+            pose = CtPose(reg.rotation, reg.translation_m)
+        if pose.rotation[2][2] < math.cos(MAX_ENTRY_TILT_RAD):
+            self.reason = (f"the cavity's entry axis (CT z) leans more than "
+                           f"{math.degrees(MAX_ENTRY_TILT_RAD):.0f} deg from the vertical")
             return False
         try:
             pts = path_of(c.cavity, s)
         except ValueError as e:
             self.reason = str(e)
             return False
-        self.poses = [(*c.ct_pose.apply(p), c.yaw_rad, 0.0) for p in pts]
+        self.poses = [(*pose.apply(p), c.yaw_rad, 0.0) for p in pts]
         q = ctx.q_cmd
         for pose in self.poses:
             try:

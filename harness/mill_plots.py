@@ -12,25 +12,31 @@ matplotlib.use("Agg")  # files only, never a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from firmware.cutpath import CtPose  # noqa: E402
 from harness.milling_metrics import (  # noqa: E402
     SURFACE_BAND_M,
     deviation_samples,
     path_progress,
     reversal_zone,
+    to_ct,
 )
 
 
-def plot_mill(system: Any, out_dir: Path, cavity: Any, pose: Any, path: np.ndarray,
+def plot_mill(system: Any, out_dir: Path, cavity: Any, pose: Any, path_ct: np.ndarray,
+              bone_lo_ct: np.ndarray, bone_hi_ct: np.ndarray,
               rate_window: int = 5) -> dict[str, str]:
-    """Write mill_path.png and cavity_deviation.png; returns {figure: file name}."""
+    """Write mill_path.png and cavity_deviation.png; returns {figure: file name}.  Everything
+    is drawn in the CT frame of the femur's true `pose` (CT -> base): the cut `path_ct`, the
+    bone block's box, the true tip and the plant's removal spheres moved into it."""
     cfg = system.cfg
-    lo, hi = np.asarray(cfg.plant.femur.bone_min_m), np.asarray(cfg.plant.femur.bone_max_m)
+    lo, hi = np.asarray(bone_lo_ct), np.asarray(bone_hi_ct)
+    path = np.asarray(path_ct)
     t_ns, x = system.probes.series("truth.tip_x_m")
     _, y = system.probes.series("truth.tip_y_m")
     _, z = system.probes.series("truth.tip_z_m")
     _, force = system.probes.series("truth.force_n")
     t = np.asarray(t_ns, float) * 1e-9
-    tip = np.column_stack([x, y, z])
+    tip = to_ct(pose, np.column_stack([x, y, z]))
     r = cfg.mill.burr_radius_m
     gap = np.linalg.norm(np.maximum(np.maximum(lo - tip, tip - hi), 0.0), axis=1)
     in_bone = np.flatnonzero(gap < r)
@@ -55,9 +61,10 @@ def plot_mill(system: Any, out_dir: Path, cavity: Any, pose: Any, path: np.ndarr
         fig.savefig(out_dir / "mill_path.png", dpi=110)
         plt.close(fig)
         files["mill_path"] = "mill_path.png"
-    swept = np.asarray(system.plant.bone_swept())
+    swept = np.asarray(system.plant.bone_swept(), float).reshape(-1, 4)
     if len(swept):
-        files.update(_deviation_map(swept, cavity, pose, lo, hi, out_dir))
+        swept = np.column_stack([to_ct(pose, swept[:, :3]), swept[:, 3]])
+        files.update(_deviation_map(swept, cavity, CtPose(), lo, hi, out_dir))
     return files
 
 

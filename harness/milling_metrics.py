@@ -29,11 +29,16 @@ SURFACE_BAND_M = 0.5 * GRID_M + 1e-9
 REVERSAL_TOL_M = 3.0e-4    # reversal_zone: segments closer than this are not told apart
 
 
+def to_ct(pose: CtPose, p_base: np.ndarray) -> np.ndarray:
+    """Base-frame points (n, 3) in the CT frame of `pose` (CT -> base): R^T (p - t)."""
+    r = np.asarray(pose.rotation, dtype=float)
+    return (np.asarray(p_base, dtype=float).reshape(-1, 3) - np.asarray(pose.translation_m)) @ r
+
+
 def cavity_sdf(cavity: Cavity, pose: CtPose, p_base: np.ndarray) -> np.ndarray:
     """Signed distance (m, negative inside) of base-frame points (n, 3) from the cavity
     (`Cavity.sdf`, open upwards)."""
-    r = np.asarray(pose.rotation, dtype=float)
-    p = (np.asarray(p_base, dtype=float) - np.asarray(pose.translation_m)) @ r  # R^T (p - t)
+    p = to_ct(pose, p_base)
     lo, hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
     rc = cavity.corner_radius_m
     q = np.abs(p - 0.5 * (lo + hi)) - (0.5 * (hi - lo) - rc)

@@ -31,6 +31,7 @@ from harness.oracles import OracleTap, classify
 from harness.run_end import end_after_stop
 from harness.scenarios import get as get_scenario
 from harness.scenarios.base import Operator, Scenario, ScenarioTimeout
+from harness.scenarios.steps import StepFailed
 
 
 @dataclass(frozen=True)
@@ -202,7 +203,7 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                 session.run(proc | timeout | ended)
             else:
                 _run(system, [proc, timeout, ended], progress)
-        except ScenarioTimeout as exc:
+        except (ScenarioTimeout, StepFailed) as exc:
             # The robot did not do what the script waited for: judge it, it is no crash.
             finished, stalled = False, str(exc)
         else:

@@ -11,6 +11,12 @@ implicitly, so hard bone never forces a small step.
 Material removal clears the voxels whose centres lie inside the burr sphere; every removal
 position is recorded (the swept-sphere record), from which `overcut_m` computes how far the cut
 went outside a planned cavity exactly (sphere sweep against the cavity's signed distance).
+
+The femur may stand in any pose (`femur.pose`): the grid is kept in the block's own frame (the
+base frame at the default pose, where `bone_min_m`/`bone_max_m` are given) and every query point
+is moved into it by the inverse of the pose, a rigid transform, so a sphere stays a sphere and
+removal is exact in any pose.  The swept-sphere record and `bbox` (the axis-aligned box around
+the posed block, conservative: outside the block the hardness is 0) are in the base frame.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from plant.config import FemurBlockSpec
+from plant.config import FEMUR_DEFAULT_POSE, FemurBlockSpec
+from plant.posed import rotation_zyx
 
 
 def _sphere_samples(n_per_axis: int = 5) -> list[tuple[float, float, float]]:
@@ -52,6 +59,9 @@ class Bone:
         self.hardness_scale = 1.0     # "hard bone" plant event multiplies the field
         self.swept: list[tuple[float, float, float, float]] = []  # (x, y, z, radius)
         self.bbox = (*spec.bone_min_m, *spec.bone_max_m)
+        self._to_block: tuple[tuple[float, ...], ...] | None = None
+        if tuple(spec.pose) != FEMUR_DEFAULT_POSE:
+            self._pose_block(spec)
         self._samples = _sphere_samples()
         # Unit directions (lattice points pushed to the sphere) for shell sampling.
         self.directions = [(x / n, y / n, z / n) for x, y, z in self._samples
@@ -75,6 +85,30 @@ class Bone:
             self._hardness = np.broadcast_to(grid, self.shape).copy()
         return self._hardness
 
+    def _pose_block(self, spec: FemurBlockSpec) -> None:
+        """Block frame <- base frame: p_block = R^T (p - t) + d (d: the default pose's
+        translation); bbox from the eight posed corners."""
+        r = rotation_zyx(*spec.pose[3:6])
+        t, d = spec.pose[0:3], FEMUR_DEFAULT_POSE[0:3]
+        # Rows of R^T and the offset d - R^T t, so p_block = R^T p + off.
+        rt = tuple(tuple(r[j][i] for j in range(3)) for i in range(3))
+        off = tuple(d[i] - sum(rt[i][j] * t[j] for j in range(3)) for i in range(3))
+        self._to_block = tuple((*rt[i], off[i]) for i in range(3))
+        corners = np.array([[(self.lo, self.hi)[b >> a & 1][a] for a in range(3)]
+                            for b in range(8)]) - np.asarray(d)
+        posed = corners @ np.asarray(r).T + np.asarray(t)
+        self.bbox = (*(float(v) for v in posed.min(axis=0)),
+                     *(float(v) for v in posed.max(axis=0)))
+
+    def _block(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """A base-frame point in the block's frame (identity at the default pose)."""
+        m = self._to_block
+        if m is None:
+            return x, y, z
+        a, b, c = m
+        return (a[0] * x + a[1] * y + a[2] * z + a[3], b[0] * x + b[1] * y + b[2] * z + b[3],
+                c[0] * x + c[1] * y + c[2] * z + c[3])
+
     def _index(self, x: float, y: float, z: float) -> tuple[int, int, int] | None:
         i = int((x - self.lo[0]) / self.voxel)
         j = int((y - self.lo[1]) / self.voxel)
@@ -86,7 +120,9 @@ class Bone:
         return i, j, k
 
     def hardness_at(self, x: float, y: float, z: float) -> float:
-        """Relative hardness at a point (0 outside or where removed)."""
+        """Relative hardness at a base-frame point (0 outside or where removed)."""
+        if self._to_block is not None:
+            x, y, z = self._block(x, y, z)
         ijk = self._index(x, y, z)
         return 0.0 if ijk is None else float(self.hardness[ijk]) * self.hardness_scale
 
@@ -102,8 +138,11 @@ class Bone:
         return total / len(self._samples)
 
     def remove_sphere(self, x: float, y: float, z: float, r: float) -> float:
-        """Clear the voxels whose centres are inside the sphere; returns removed volume m^3."""
+        """Clear the voxels whose centres are inside the sphere (centre in the base frame);
+        returns removed volume m^3."""
         self.swept.append((x, y, z, r))
+        if self._to_block is not None:
+            x, y, z = self._block(x, y, z)
         i0 = max(int((x - r - self.lo[0]) / self.voxel), 0)
         j0 = max(int((y - r - self.lo[1]) / self.voxel), 0)
         k0 = max(int((z - r - self.lo[2]) / self.voxel), 0)

@@ -166,13 +166,9 @@ def build_default(cfg: PlantConfig) -> Workspace:
         return Posed(Box(name, lo, hi, std), rot, t)
 
     ws.add(placed(f.holder_min_m, f.holder_max_m, "holder"))
-    if default:
-        ws.add(placed(f.bone_min_m, f.bone_max_m, "bone_surface"), probe_only=True)
-        ws.bone = Bone(f)
-    else:
-        # The voxel bone is built in the default pose only: a moved femur is a rigid block for
-        # every tool (milling it is not modelled), never a bone the cutter passes through.
-        ws.add(placed(f.bone_min_m, f.bone_max_m, "bone_surface"))
+    # The probe touches the block's surface; the cutter cuts the voxel bone (in any pose).
+    ws.add(placed(f.bone_min_m, f.bone_max_m, "bone_surface"), probe_only=True)
+    ws.bone = Bone(f)
     for i, (c_ct, a_ct) in enumerate(zip(f.pins_ct_m, f.pin_axes_ct, strict=True)):
         r_pin = matmul(rot, axis_rotation(a_ct))
         origin = apply(rot, t, c_ct)

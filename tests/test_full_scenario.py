@@ -1,4 +1,8 @@
-"""The `full` procedure skeleton end to end: tool change, finishing pass, summary."""
+"""The full procedure end to end on femur poses drawn at random: pins, registration from the
+pins found, calibration check, tool change, milling with that registration (slow).
+
+Judged by the plant's ground truth: the cavity against the plan in the true femur, the pins
+against the true seats, the registration against the true pose."""
 
 from __future__ import annotations
 
@@ -7,27 +11,43 @@ import pytest
 
 from harness.run import RunSpec, execute
 
-SMALL = ("mill.cavity_size_m", "0.010,0.008,0.007")
-MOUNT_ERROR = (4e-4, -3e-4, 0.0)  # true tool holder error: both tools sit off by this
+SMALL = ("mill.cavity_size_m", "0.010,0.008,0.007")  # same physics, a shorter path
+
+
+def random_pose(rng: np.random.Generator) -> tuple[float, ...]:
+    """A femur fixed somewhere else on the base: +-2 cm, +-1 cm in height, turned up to
+    +-0.25 rad about the vertical and leaning up to +-0.05 rad."""
+    return (0.56 + rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02),
+            0.10 + rng.uniform(-0.01, 0.01), rng.uniform(-0.05, 0.05),
+            rng.uniform(-0.05, 0.05), rng.uniform(-0.25, 0.25))
+
+
+POSES = [random_pose(g) for g in np.random.default_rng(2026).spawn(2)]
 
 
 @pytest.mark.slow
-def test_full_changes_the_tool_and_mills_the_cavity(tmp_path):
-    """Ball probe at boot, cutter after the operator's change (plant and PC together), the
-    cavity milled with roughing + finishing within a millimetre of the plan (true pose).  The
-    PC has no calibration here, so its cutter offset is the nominal one: off by exactly the
-    plant's mount error (judged against the plant's true tool)."""
-    spec = RunSpec("full", seed=5, overrides=(
-        SMALL, ("plant.errors.tool_offset_m", ",".join(map(str, MOUNT_ERROR)))))
-    r = execute(spec, tmp_path, plot=True)
-    assert r.outcome == "completed", r.error
-    kinds = [e["kind"] for e in r.events]
-    assert kinds.index("tool_mounted") < kinds.index("tool_changed") < kinds.index("mill_plan")
+@pytest.mark.parametrize("k", range(len(POSES)))
+def test_full_procedure_mills_the_planned_cavity_in_a_randomly_placed_femur(k, tmp_path):
+    pose = POSES[k]
+    spec = RunSpec("full", seed=11 + k, overrides=(
+        SMALL, ("plant.femur.pose", ",".join(repr(v) for v in pose))))
+    r = execute(spec, tmp_path, plot=(k == 0))
+    assert r.outcome == "completed", (r.outcome, r.error)
     m = r.metrics
-    assert m["tool"] == "cutter" and m["registration"] == "true_pose"
-    assert m["tool_offset_error_mm"] == pytest.approx(np.linalg.norm(MOUNT_ERROR) * 1e3,
-                                                      abs=1e-9)
+    kinds = [e["kind"] for e in r.events]
+    # Order of the procedure: pins, registration, check, tool change, milling.
+    assert kinds.count("pin_found") == 3
+    assert (kinds.index("registered") < kinds.index("tool_mounted")
+            < kinds.index("tool_changed") < kinds.index("mill_plan"))
+    # The mill verb was given no pose: it placed the path by the PC's registration.
+    mill_cmd = next(e for e in r.events if e["kind"] == "command"
+                    and e.get("command") == "MillCavity")
+    assert "ct_pose=None" in mill_cmd["args"]
+    assert m["calibration_check_mm"] <= 0.25
+    assert max(m["pin_errors_mm"]) < 0.3 and m["tre_mm"] < 0.3
     assert m["peak_force_n"] <= m["max_force_n"]
-    assert 0.0 <= m["overcut_mm"] < 1.5 and m["undercut_mm"] < 1.0 and m["cavity_rms_mm"] < 0.5
-    for name in ("mill_path.png", "cavity_deviation.png"):
-        assert (tmp_path / name).stat().st_size > 10_000
+    assert m["overcut_mm"] <= 0.5 and m["cavity_rms_mm"] <= 0.5, m
+    assert m["undercut_mm"] < 1.0
+    if k == 0:
+        for name in ("mill_path.png", "cavity_deviation.png", "pin_errors.png", "plan.json"):
+            assert (tmp_path / name).stat().st_size > 500

@@ -250,3 +250,31 @@ def test_pause_while_milling_stops_the_spindle_on_the_wire():
     assert "motion_interrupted" in w.kinds() and w.pc.recovery.interrupted.verb.name == "mill"
     assert w.pc.verb is None or w.pc.verb.name == "back_off"
     assert spindle_on_wire() == 0.0
+
+
+def test_without_a_pose_the_verb_mills_with_the_registration_the_pc_found():
+    """No CtPose: the path is placed by the PC's registration from the pins (a slightly
+    tilted, turned femur), each waypoint R p + t written out here; no registration: refused."""
+    from firmware.memory import PcMemory
+    from firmware.registration import register_points
+
+    _, pose = start_pose()
+    ctx = Ctx((0.0, 1.2, 0.3, 0.0, 0.0))
+    ctx.memory = PcMemory()
+    verb = MillVerb(MillCavity(CAV, None, MillSettings(), 0.0))
+    assert not verb.start(ctx) and "registration" in verb.reason
+    a, b = 0.2, 0.05                      # yaw, then a lean about x (rad)
+    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    rx = np.array([[1, 0, 0], [0, math.cos(b), -math.sin(b)], [0, math.sin(b), math.cos(b)]])
+    rot, t = rz @ rx, np.asarray(pose.translation_m)
+    ct = np.array([(-0.03, -0.04, 0.005), (0.03, 0.0, 0.005), (-0.03, 0.04, 0.005)])
+    ctx.memory.registration = register_points(ct, ct @ rot.T + t)
+    verb = MillVerb(MillCavity(CAV, None, MillSettings(), 0.0))
+    assert verb.start(ctx), verb.reason
+    want = np.asarray(path_of(CAV, MillSettings())) @ rot.T + t
+    np.testing.assert_allclose(np.asarray(verb.poses)[:, :3], want, atol=1e-12)
+    lean = np.array([[1, 0, 0], [0, math.cos(0.4), -math.sin(0.4)],
+                     [0, math.sin(0.4), math.cos(0.4)]])
+    ctx.memory.registration = register_points(ct, ct @ lean.T + t)
+    verb = MillVerb(MillCavity(CAV, None, MillSettings(), 0.0))
+    assert not verb.start(ctx) and "leans" in verb.reason

@@ -5,7 +5,7 @@ the built-in default procedure runs.  The output directory receives summary.json
 trace (trace.log, candump -L, by default), timeseries.csv and, with --plot, PNG figures.
 
 examples:
-  robodoc-emu run                               the default procedure, results in runs/<name>-<seed>
+  robodoc-emu run                               the full procedure, results in runs/full-0
   robodoc-emu run move --seed 3 --out out/m3    a built-in scenario with another seed
   robodoc-emu run move --set pc.rt.latency_std_ns=100000 --set bus.bitrate=500000
   robodoc-emu run my-study.toml --trace-format pcap --plot
@@ -80,10 +80,11 @@ def main(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{name}-{seed}"
     extra = () if args.trace_format == "log" else (args.trace_format,)
     live = live_options(args)
-    result = execute(spec, out, trace_formats=extra, plot=args.plot, live=live,
-                     progress=True)
-    # With the trace streamed to stdout, the report goes to stderr.
+    # With the trace streamed to stdout, the report goes to stderr and no progress bar is
+    # drawn (tqdm itself stays off when stderr is not a terminal).
     streaming = live is not None and live.candump == "-"
+    result = execute(spec, out, trace_formats=extra, plot=args.plot, live=live,
+                     progress=not streaming)
     with contextlib.redirect_stdout(sys.stderr) if streaming else contextlib.nullcontext():
         return _report(result, name, seed, out)
 

@@ -52,4 +52,4 @@ def get(name: str) -> type[Scenario]:
             from None
 
 
-DEFAULT_SCENARIO = "move"  # until the full procedure exists
+DEFAULT_SCENARIO = "full"  # the procedure of the paper's section 1.1

@@ -1,87 +1,177 @@
-"""`full`: the procedure from boot to power off, with the tool change (skeleton, see below).
+"""`full`: the procedure of the paper's section 1.1, from boot to power off (the default run).
 
-Boot, power on, servo on, registration, tool change (ball probe -> cutter: the operator swaps
-the tool on the flange and selects it on the pendant, the PC keeps its calibration correction),
-milling of the planned cavity with force-controlled velocity, retract, servo off, power off.
+Boot, power on, servo on; with the ball probe: tool identification, the three locator pins by
+ball-in-cone (the surgeon guides the ball to each pin, the robot seats it by force control),
+registration of the plan's CT pins to the pins found (the PC's `register`), a calibration
+check (the post's top centre found at two tool orientations must agree within
+`CAL_CHECK_TOL_M`: a wrong tool model moves the two apart); the tool change (ball probe ->
+cutter, the PC keeps its calibration); milling of the planned cavity with force-controlled
+velocity, placed by the registration the PC found (not the true pose); retract, home, servo
+off, power off.  A refused seat, a failed step or a failed calibration check ends the
+procedure before the cutter goes near the bone.
 
-Not yet performed here: pin finding by ball-in-cone and registration from the found pins, and
-the calibration check; the registration is taken from the plan and the true pose of the femur
-block exactly as in the `mill` scenario, so the cavity errors measure milling alone.  That is
-why `full` is not yet the default of `robodoc-emu run`.  The summary says so
-(`registration: true_pose`).
+The plan (written as plan.json) holds the pins' CT coordinates, and as its cavity the milled
+box's corners and centre; cavity errors are judged in the true femur (`plant.femur.pose`),
+registration errors against the femur's true pose and pin seats (plant ground truth).
 """
 
 from __future__ import annotations
 
 from collections.abc import Generator
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import simpy
 
-from firmware.commands import MoveLinear, ServoOff, ServoOn
+from firmware.commands import IdentifyTool, Register
 from firmware.milling import MillCavity
+from harness.plan import Plan, load
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
-from harness.scenarios.mill import APPROACH_SPEED_M_S, YAW_RAD, base_path, mill_metrics, plan
+from harness.scenarios.cylinder_centre import centre_guess, find_centre
+from harness.scenarios.mill import APPROACH_SPEED_M_S, YAW_RAD, mill_metrics, plan
+from harness.scenarios.pin_registration import (
+    PinParams,
+    PinRegistrationScenario,
+    make_plan,
+    registration_metrics,
+)
+from harness.scenarios.steps import (
+    StepFailed,
+    approach_and_mill,
+    failures,
+    move_to,
+    power_up,
+    reports,
+    run,
+    shut_down,
+)
+
+CAL_CHECK_TOL_M = 2.5e-4                    # the two post centres must agree this well
+CAL_CHECK_POSES = ((0.0, 0.0), (0.0, 0.35))  # (yaw, pitch) of the two searches (rad)
+
+
+def cavity_plan(cfg: Any, base: Plan) -> Plan:
+    """`base` with the milled cavity (corners and centre, CT frame) as its cavity."""
+    cavity, _, _ = plan(cfg)
+    lo, hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
+    corners = [tuple(float((lo, hi)[b >> a & 1][a]) for a in range(3)) for b in range(8)]
+    centre = tuple(float(v) for v in 0.5 * (lo + hi))
+    return replace(base, cavity_ct_m=(*corners, centre), implant_position_ct_m=centre)
 
 
 @register
 class FullScenario(Scenario):
     name = "full"
-    summary = ("the procedure: boot, power on, registration (from the true pose: pin finding "
-               "not yet), tool change to the cutter, force-controlled milling, power off")
+    summary = ("the procedure (default run): power on, the three pins by ball-in-cone, "
+               "registration, calibration check, tool change, force-controlled milling with "
+               "the registration found, power off")
+    Params = PinParams
+
+    def configure(self, cfg: Any) -> Any:
+        # A plan file is read and validated before the run (a bad file: exit 2, not a crash).
+        self.plan: Plan | None = load(Path(self.params.plan)) if self.params.plan else None
+        return cfg
 
     def check(self, cfg: Any) -> None:
-        base_path(cfg)  # the cavity fits the bone and the burr: ValueError naming the key
+        plan(cfg)  # the cavity fits the bone: ValueError naming the key
         cfg.plant.tool("cutter")
+        if self.params.pins < 3:
+            raise ValueError("scenario.pins: the procedure registers to three pins")
 
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
-        cfg = op.system.cfg
-        cavity, pose, settings = plan(cfg)
-        start = tuple(float(v) for v in base_path(cfg)[0])
-        op.phase("boot")
-        yield from op.wait_event("nmt_start", timeout_s=5.0)
-        yield op.wait(0.2)
-        op.phase("power_on")
-        op.press_power_button()
-        yield from op.wait_event("power_on", timeout_s=1.0)
-        op.command(ServoOn())
-        yield from op.wait_event("verb_done", timeout_s=5.0)
-        op.phase("registration")  # from the true pose (module docstring)
+        system = op.system
+        cfg = system.cfg
+        self.plan = cavity_plan(cfg, self.plan or make_plan(
+            cfg, system.rngs["scenario"], self.params.ct_noise_m))
+        try:
+            yield from power_up(op)
+            yield from self.procedure(op)
+        except StepFailed:
+            pass  # recorded in the events (and the summary): shut down
+        yield from shut_down(op)
+
+    def procedure(self, op: Operator) -> Generator[simpy.Event, Any, None]:
+        """Pins, registration, calibration check, tool change, milling; returns early (a
+        phase `stopped_...` says why) when the cutter must not go near the bone."""
+        system = op.system
+        cavity, _, settings = plan(system.cfg)
+        assert self.plan is not None
+        if (yield from _find_pins(op, self.params)) < 3:
+            op.phase("stopped_pins_missing")
+            return
+        op.phase("register")
+        yield from run(op, Register(self.plan.pins_ct_m, self.plan.cavity_centroid()), 5.0)
+        if not (yield from self.calibration_check(op)):
+            op.phase("stopped_calibration_check")
+            return
         op.phase("tool_change")
+        yield from move_to(op, (*self.path_start(system, 0.03), YAW_RAD, 0.0),
+                           APPROACH_SPEED_M_S)
         op.change_tool("cutter")
-        yield from op.wait_event("verb_done", timeout_s=5.0)
-        yield op.wait(0.3)  # the arm settles under the heavier tool
-        op.phase("approach")
-        op.command(MoveLinear((*start, YAW_RAD, 0.0), speed_m_s=APPROACH_SPEED_M_S))
-        yield from op.wait_event("verb_done", timeout_s=30.0)
-        yield op.wait(0.3)  # the tool settles: the mill verb tares the force here
-        op.phase("mill")
-        op.command(MillCavity(cavity, pose, settings, YAW_RAD))
-        yield from op.wait_event("verb_done", timeout_s=1800.0)
-        op.phase("retract")
-        op.command(MoveLinear((start[0], start[1], start[2] + 0.03, YAW_RAD, 0.0),
-                              speed_m_s=APPROACH_SPEED_M_S))
-        yield from op.wait_event("verb_done", timeout_s=30.0)
-        op.command(ServoOff())
-        yield from op.wait_event("verb_done", timeout_s=5.0)
-        op.phase("power_off")
-        op.press_stop_button()
-        yield from op.wait_event("relay_open", timeout_s=1.0)
-        yield op.wait(0.2)
+        ev = yield from op.wait_event(("verb_done", "verb_failed", "command_rejected"), "PC",
+                                      5.0)
+        if ev.kind != "verb_done":
+            op.phase("stopped_tool_change")
+            return
+        # The mill verb places the path by the PC's registration (ct_pose None); the
+        # approach goes where the registration the PC reported puts the path's start.
+        yield from approach_and_mill(op, MillCavity(cavity, None, settings, YAW_RAD),
+                                     self.path_start(system), APPROACH_SPEED_M_S)
+
+    def calibration_check(self, op: Operator) -> Generator[simpy.Event, Any, bool]:
+        """The post's top centre at two orientations (ball probe); True if they agree."""
+        cfg = op.system.cfg
+        guess = centre_guess(cfg, (0.0, 0.0, 0.0))
+        for k, (yaw, pitch) in enumerate(CAL_CHECK_POSES):
+            op.phase(f"calibration_check_{k}")
+            yield from find_centre(op, guess, yaw, pitch, cfg.plant.post.radius_m, 0.003, 0.004)
+        spread = calibration_spread_m(op.system)
+        ok = spread is not None and spread <= CAL_CHECK_TOL_M
+        op.phase(f"calibration_check_{'passed' if ok else 'failed'}")
+        return ok
+
+    @staticmethod
+    def path_start(system: Any, above_m: float = 0.0) -> tuple[float, float, float]:
+        """The cut path's first waypoint where the PC's reported registration puts it."""
+        from firmware.milling import path_of
+
+        cavity, _, s = plan(system.cfg)
+        m = np.asarray(reports(system, "registered")[-1]["ct_to_base"])
+        p = m[:3, :3] @ np.asarray(path_of(cavity, s)[0]) + m[:3, 3]
+        return float(p[0]), float(p[1]), float(p[2] + above_m)
+
+    def write_files(self, system: Any, out_dir: Any) -> dict[str, str]:
+        p = getattr(self, "plan", None)
+        if p is None:
+            return {}
+        (Path(out_dir) / "plan.json").write_text(p.to_json())
+        return {"plan": "plan.json"}
 
     def plots(self, system: Any, out_dir: Any) -> dict[str, str]:
+        from firmware.milling import path_of
         from harness.mill_plots import plot_mill
+        from harness.pin_plots import plot_pins
+        from harness.scenarios.mill import bone_box_ct
 
-        cavity, pose, _ = plan(system.cfg)
-        return plot_mill(system, out_dir, cavity, pose, base_path(system.cfg))
+        cavity, pose, s = plan(system.cfg)
+        files = plot_mill(system, out_dir, cavity, pose, np.asarray(path_of(cavity, s)),
+                          *bone_box_ct(system.cfg))
+        files.update(plot_pins(system, out_dir))
+        return files
 
     def metrics(self, system: Any) -> dict[str, Any]:
-        out = mill_metrics(system)
-        changed = [e for e in system.events.events if e.kind == "tool_changed"]
-        out["registration"] = "true_pose"
+        out = registration_metrics(system, getattr(self, "plan", None))
+        out["failures"] = failures(system)
+        spread = calibration_spread_m(system)
+        if spread is not None:
+            out["calibration_check_mm"] = spread * 1e3
+        if any(e.kind == "mill_plan" for e in system.events.events):
+            out.update(mill_metrics(system))
         out["tool"] = system.plant.tool
+        changed = [e for e in system.events.events if e.kind == "tool_changed"]
         if changed:
             # The PC's cutter offset against the plant's true one (nominal + mount error).
             tool = system.cfg.plant.tool(system.plant.tool)
@@ -93,14 +183,84 @@ class FullScenario(Scenario):
     def summary_lines(self, metrics: dict[str, Any]) -> list[str]:
         """The one-screen summary of the procedure (besides outcome and files)."""
         m = metrics
-        if "overcut_mm" not in m:
-            return ["  the procedure did not reach milling"]
-        return [
-            "  registration: from the true pose (pin finding not yet performed)",
-            f"  tool change: {m.get('tool')}, PC tool offset error "
-            f"{m.get('tool_offset_error_mm', float('nan')):.3f} mm",
-            f"  cavity: overcut {m['overcut_mm']:.2f} mm, undercut {m['undercut_mm']:.2f} mm, "
-            f"RMS {m['cavity_rms_mm']:.2f} mm (targets: overcut and RMS <= 0.5 mm)",
-            f"  milling: {m.get('mill_time_s', 0.0):.1f} s, peak force "
-            f"{m.get('peak_force_n', 0.0):.1f} N (MaxForce {m['max_force_n']:.0f} N)",
-        ]
+        nan = float("nan")
+        pins = ", ".join(f"{e:.3f}" for e in m.get("pin_errors_mm", [])) or "none found"
+        lines = [f"  pins found: {len(m.get('pin_errors_mm', []))} of 3, errors {pins} mm"]
+        if "tre_mm" in m:
+            lines.append(f"  registration: FRE {m['fre_mm']:.3f} mm, TRE at the cavity "
+                         f"{m['tre_mm']:.3f} mm (predicted {m['predicted_tre_mm']:.3f}), "
+                         f"rotation {m['rotation_error_deg']:.3f} deg, translation "
+                         f"{m['translation_error_mm']:.3f} mm")
+        if "calibration_check_mm" in m:
+            lines.append(f"  calibration check: post centres {m['calibration_check_mm']:.3f} "
+                         f"mm apart (tolerance {CAL_CHECK_TOL_M * 1e3:.2f} mm)")
+        if "overcut_mm" not in m or "mill_time_s" not in m:
+            lines.append("  the procedure did not reach milling")
+        else:
+            lines += [
+                f"  tool change: {m.get('tool')}, PC tool offset error "
+                f"{m.get('tool_offset_error_mm', nan):.3f} mm",
+                f"  cavity: overcut {m['overcut_mm']:.2f} mm, undercut {m['undercut_mm']:.2f} "
+                f"mm, RMS {m['cavity_rms_mm']:.2f} mm (targets: overcut and RMS <= 0.5 mm)",
+                f"  milling: {m['mill_time_s']:.1f} s, peak force "
+                f"{m.get('peak_force_n', 0.0):.1f} N (MaxForce {m['max_force_n']:.0f} N)",
+            ]
+        for f in m.get("failures", []):
+            lines.append(f"  failed: {f}")
+        return lines
+
+
+def _find_pins(op: Operator, params: PinParams) -> Generator[simpy.Event, Any, int]:
+    """The three pins by ball-in-cone (TEMPORARY: the pin-registration scenario's steps until
+    harness.scenarios.pins lands); returns how many were found."""
+    scen = PinRegistrationScenario(params)
+    system = op.system
+    cfg = system.cfg
+    pins = system.plant_clock.sync().workspace.pins
+    rb = cfg.plant.tool("ball_probe").radius_m
+    ext = cfg.plant.femur.extender_length_m
+    from firmware.commands import BallInCone, ConfirmSeat
+
+    first = np.asarray(pins[0].axis_point())
+    yield from move_to(op, (*first[:2], first[2] + 0.06, 0.0, 0.0), 0.1)
+    op.phase("identify_tool")
+    yield from run(op, IdentifyTool(), 60.0)
+    for i in range(params.pins):
+        pin = pins[i]
+        sock, axis = np.asarray(pin.axis_point()), np.asarray(pin.axis())
+        seat = np.asarray(pin.seat_point(rb))
+        op.phase(f"pin{i + 1}_extender")
+        op.place_extender(i)
+        end = sock + axis * (ext + rb)
+        yield from move_to(op, (*(end + axis * 0.006), 0.0, 0.0), 0.05)
+        yield from scen.guide_to(op, end + axis * 0.0005)
+        op.teach()
+        yield from op.wait_event("taught", "PC", 2.0)
+        yield from move_to(op, (*(end + axis * 0.01), 0.0, 0.0), 0.02)
+        op.remove_extender(i)
+        op.phase(f"pin{i + 1}_socket")
+        side = np.cross(axis, [0.0, 1.0, 0.0])
+        side /= np.linalg.norm(side)
+        yield from move_to(op, (*(seat + axis * 0.005), 0.0, 0.0), 0.05)
+        yield from scen.guide_to(op, seat + axis * 0.0005 + side * params.socket_miss_m)
+        op.teach()
+        yield from op.wait_event("taught", "PC", 2.0)
+        op.phase(f"pin{i + 1}_seat")
+        yield from run(op, BallInCone(), 60.0)
+        prompt = reports(system, "confirm_seat")[-1]
+        accept = params.confirm == "yes" or (params.confirm == "auto" and not prompt["suspect"])
+        op.phase(f"pin{i + 1}_{'accepted' if accept else 'refused'}")
+        yield from run(op, ConfirmSeat(accept=accept), 60.0)
+        yield from move_to(op, (*(seat + axis * 0.015), 0.0, 0.0), 0.02)
+        if not accept:
+            break
+    return len(reports(system, "pin_found"))
+
+
+def calibration_spread_m(system: Any) -> float | None:
+    """Distance (m) between the last two post top centres the PC reported (None: fewer)."""
+    found = reports(system, "cylinder_centre")
+    if len(found) < 2:
+        return None
+    a, b = (np.asarray(f["centre_m"]) for f in found[-2:])
+    return float(np.linalg.norm(a - b))

@@ -6,17 +6,16 @@ servo off, power off: about 2.2 s of simulated time.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Generator
 from typing import Any
 
 import simpy
 
-from firmware.commands import MoveJoint, ServoOff, ServoOn
+from firmware.commands import MoveJoint, ServoOff
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
+from harness.scenarios.steps import HOME_Q, power_up, run
 
-HOME_Q = (0.0, math.pi / 2, 0.45, 0.0, 0.0)
 JOG_RAD = 0.1
 JOG_Q = (JOG_RAD, *HOME_Q[1:])
 
@@ -31,22 +30,12 @@ class JogScenario(Scenario):
     duration_s = 2.2
 
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
-        op.phase("boot")
-        yield from op.wait_event("nmt_start", timeout_s=5.0)
-        yield op.wait(0.1)
-        op.phase("power_on")
-        op.press_power_button()
-        yield from op.wait_event("power_on", timeout_s=1.0)
-        op.command(ServoOn())
-        yield from op.wait_event("verb_done", timeout_s=2.0)
+        yield from power_up(op, settle_s=0.1)
         op.phase("jog_out")
-        op.command(MoveJoint(JOG_Q, speed_fraction=0.5))
-        yield from op.wait_event("verb_done", timeout_s=3.0)
+        yield from run(op, MoveJoint(JOG_Q, speed_fraction=0.5), 3.0)
         op.phase("jog_back")
-        op.command(MoveJoint(HOME_Q, speed_fraction=0.5))
-        yield from op.wait_event("verb_done", timeout_s=3.0)
-        op.command(ServoOff())
-        yield from op.wait_event("verb_done", timeout_s=2.0)
+        yield from run(op, MoveJoint(HOME_Q, speed_fraction=0.5), 3.0)
+        yield from run(op, ServoOff(), 2.0)
         op.phase("power_off")
         op.press_stop_button()
         yield from op.wait_event("relay_open", timeout_s=1.0)

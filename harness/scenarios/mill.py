@@ -1,12 +1,13 @@
 """`mill`: milling alone: boot, power on, cutter over the femur, mill a cavity, power off.
 
 The cutter is mounted from the start (no tool change) and the registration is taken from the
-true pose of the femur block: the CT frame is the bone block's frame (origin at its
-lowest-x, -y, -z corner, axes along the base axes) and the PC is handed exactly that transform,
-so the cavity errors measure milling alone.  The cavity is a box `mill.cavity_size_m`
-(x, y, depth below the bone's top), centred on the block's top face, with edges rounded by the
-burr radius; its top stands 1 mm above the bone.  `mill.fcv=false` mills the same path at the
-constant feed a careful user would pick for the hardest bone.
+plan and the true pose of the femur block (`plant.femur.pose`), not measured: the CT frame is
+the plan's (origin at the centre of the bone block's top face, z out of the bone) and the PC
+is handed exactly the femur's CT -> base transform, so the cavity errors measure milling alone.
+(The `full` procedure mills with the registration it found from the pins.)  The cavity is a
+box `mill.cavity_size_m` (x, y, depth below the bone's top), centred on the block's top face,
+with edges rounded by the burr radius; its top stands 1 mm above the bone.  `mill.fcv=false`
+mills the same path at the constant feed a careful user would pick for the hardest bone.
 """
 
 from __future__ import annotations
@@ -19,41 +20,64 @@ from typing import Any
 import numpy as np
 import simpy
 
-from firmware.commands import MoveLinear, ServoOff, ServoOn
+from firmware.commands import ServoOff
 from firmware.cutpath import Cavity, CtPose
 from firmware.milling import MillCavity, MillSettings, path_of
-from harness.milling_metrics import cavity_errors, path_progress, reversal_zone, windowed_rates
+from harness.milling_metrics import (
+    cavity_errors,
+    path_progress,
+    reversal_zone,
+    to_ct,
+    windowed_rates,
+)
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
+from harness.scenarios.steps import StepFailed, approach_and_mill, power_up
+from plant.config import FEMUR_DEFAULT_POSE
+from plant.posed import rotation_zyx
 
 YAW_RAD = math.pi / 2           # the arm's yaw at its initial pose: no re-orientation
 CAVITY_ABOVE_BONE_M = 0.001     # the cavity's open top stands this far above the bone
-APPROACH_SPEED_M_S = 0.1
+APPROACH_SPEED_M_S = 0.1      # through air to the path's start and back
 RATE_WINDOW = 5                 # truth samples (250 Hz) per finite difference: about 20 ms
+
+
+def true_pose(cfg: Any) -> CtPose:
+    """The femur's true CT -> base transform (`plant.femur.pose`: R = Rz Ry Rx, then t)."""
+    pose = cfg.plant.femur.pose
+    return CtPose(rotation=rotation_zyx(*pose[3:6]),
+                  translation_m=tuple(float(v) for v in pose[0:3]))
+
+
+def bone_box_ct(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The bone block's box in the CT frame (the config gives it at the default pose)."""
+    f = cfg.plant.femur
+    d = np.asarray(FEMUR_DEFAULT_POSE[0:3])
+    return np.asarray(f.bone_min_m) - d, np.asarray(f.bone_max_m) - d
 
 
 def plan(cfg: Any) -> tuple[Cavity, CtPose, MillSettings]:
     """The scenario's cavity (CT frame), the true CT -> base pose and the mill settings."""
-    femur = cfg.plant.femur
     s: MillSettings = cfg.mill
-    lo, hi = np.asarray(femur.bone_min_m), np.asarray(femur.bone_max_m)
-    size = np.asarray(hi) - np.asarray(lo)
+    lo, hi = bone_box_ct(cfg)
+    size = hi - lo
     sx, sy, depth = s.cavity_size_m
     if sx > size[0] or sy > size[1] or depth >= size[2]:
         raise ValueError(f"mill.cavity_size_m: {s.cavity_size_m} does not fit the bone block "
                          f"{tuple(float(v) for v in size)}")
-    cx, cy, top = (float(v) for v in (0.5 * size[0], 0.5 * size[1], size[2]))
+    cx, cy, top = (float(v) for v in (0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), hi[2]))
     cavity = Cavity((cx - 0.5 * sx, cy - 0.5 * sy, top - depth),
                     (cx + 0.5 * sx, cy + 0.5 * sy, top + CAVITY_ABOVE_BONE_M),
                     s.burr_radius_m)
-    return cavity, CtPose(translation_m=femur.bone_min_m), s
+    return cavity, true_pose(cfg), s
 
 
-def base_path(cfg: Any) -> np.ndarray:
-    """The cut path's burr-centre waypoints in the base frame (n, 3)."""
-    cavity, pose, s = plan(cfg)
-    pts = path_of(cavity, s)
-    return np.array([pose.apply(p) for p in pts], dtype=float)
+def base_path(cfg: Any, pose: CtPose | None = None) -> np.ndarray:
+    """The cut path's burr-centre waypoints in the base frame (n, 3), placed by `pose`
+    (default: the true pose)."""
+    cavity, true, s = plan(cfg)
+    pose = pose or true
+    return np.array([pose.apply(p) for p in path_of(cavity, s)], dtype=float)
 
 
 @register
@@ -74,27 +98,13 @@ class MillScenario(Scenario):
         cfg = op.system.cfg
         cavity, pose, settings = plan(cfg)
         start = tuple(float(v) for v in base_path(cfg)[0])
-        op.phase("boot")
-        yield from op.wait_event("nmt_start", timeout_s=5.0)
-        yield op.wait(0.2)
-        op.phase("power_on")
-        op.press_power_button()
-        yield from op.wait_event("power_on", timeout_s=1.0)
-        op.command(ServoOn())
-        yield from op.wait_event("verb_done", timeout_s=5.0)
-        op.phase("approach")
-        op.command(MoveLinear((*start, YAW_RAD, 0.0), speed_m_s=APPROACH_SPEED_M_S))
-        yield from op.wait_event("verb_done", timeout_s=30.0)
-        yield op.wait(0.3)  # the tool settles: the mill verb tares the force here
-        op.phase("mill")
-        op.command(MillCavity(cavity, pose, settings, YAW_RAD))
-        yield from op.wait_event("verb_done", timeout_s=1800.0)
-        op.phase("retract")
-        op.command(MoveLinear((start[0], start[1], start[2] + 0.03, YAW_RAD, 0.0),
-                              speed_m_s=APPROACH_SPEED_M_S))
-        yield from op.wait_event("verb_done", timeout_s=30.0)
-        op.command(ServoOff())
-        yield from op.wait_event("verb_done", timeout_s=5.0)
+        yield from power_up(op)
+        try:
+            yield from approach_and_mill(op, MillCavity(cavity, pose, settings, YAW_RAD),
+                                         start, APPROACH_SPEED_M_S)
+        except StepFailed:
+            pass  # the failure is in the events; power down
+        yield from op.do(ServoOff(), 5.0)
         op.phase("power_off")
         op.press_stop_button()
         yield from op.wait_event("relay_open", timeout_s=1.0)
@@ -103,8 +113,9 @@ class MillScenario(Scenario):
     def plots(self, system: Any, out_dir: Any) -> dict[str, str]:
         from harness.mill_plots import plot_mill
 
-        cavity, pose, _ = plan(system.cfg)
-        return plot_mill(system, out_dir, cavity, pose, base_path(system.cfg))
+        cavity, pose, s = plan(system.cfg)
+        return plot_mill(system, out_dir, cavity, pose, np.asarray(path_of(cavity, s)),
+                         *bone_box_ct(system.cfg))
 
     def metrics(self, system: Any) -> dict[str, Any]:
         return mill_metrics(system)
@@ -112,25 +123,29 @@ class MillScenario(Scenario):
     def overcut_mm(self, system: Any) -> float | None:
         # The planned cavity: how far the burr's true removal reached outside it.
         cavity, pose, _s = plan(system.cfg)
-        femur = system.cfg.plant.femur
-        return cavity_errors(np.asarray(system.plant.bone_swept()), cavity, pose,
-                             np.asarray(femur.bone_min_m), np.asarray(femur.bone_max_m)
-                             ).overcut_mm
+        return cavity_errors(swept_ct(system, pose), cavity, CtPose(),
+                             *bone_box_ct(system.cfg)).overcut_mm
+
+
+def swept_ct(system: Any, pose: CtPose) -> np.ndarray:
+    """The plant's removal spheres (x, y, z, r) in the CT frame of the true `pose`."""
+    swept = np.asarray(system.plant.bone_swept(), dtype=float).reshape(-1, 4)
+    return np.column_stack([to_ct(pose, swept[:, :3]), swept[:, 3]])
 
 
 def mill_metrics(system: Any) -> dict[str, Any]:
-    """Cavity errors, milling time, forces and path kinematics from the plant's truth."""
+    """Cavity errors, milling time, forces and path kinematics from the plant's truth, judged
+    in the CT frame of the femur's true pose."""
     cfg = system.cfg
     cavity, pose, s = plan(cfg)
-    femur = cfg.plant.femur
-    lo, hi = np.asarray(femur.bone_min_m), np.asarray(femur.bone_max_m)
-    err = cavity_errors(np.asarray(system.plant.bone_swept()), cavity, pose, lo, hi)
+    lo, hi = bone_box_ct(cfg)
+    err = cavity_errors(swept_ct(system, pose), cavity, CtPose(), lo, hi)
     t_ns, x = system.probes.series("truth.tip_x_m")
     _, y = system.probes.series("truth.tip_y_m")
     _, z = system.probes.series("truth.tip_z_m")
     _, force = system.probes.series("truth.force_n")
     t = np.asarray(t_ns, dtype=float) * 1e-9
-    tip = np.column_stack([x, y, z])
+    tip = to_ct(pose, np.column_stack([x, y, z]))
     r = s.burr_radius_m
     # Milling window: the burr sphere touches the bone block's box.
     gap = np.linalg.norm(np.maximum(np.maximum(lo - tip, tip - hi), 0.0), axis=1)
@@ -145,7 +160,7 @@ def mill_metrics(system: Any) -> dict[str, Any]:
         return out
     i0, i1 = int(in_bone[0]), int(in_bone[-1]) + 1
     sel = slice(i0, i1)
-    path = base_path(cfg)
+    path = np.asarray(path_of(cavity, s))
     prog = path_progress(tip[sel], path)
     _, v_path = windowed_rates(t[sel], prog, RATE_WINDOW)
     # Where the path turns back on itself (layer ramps) progress is ambiguous: leave it out.

@@ -14,6 +14,7 @@ import simpy
 
 from emulator.probes import Event
 from firmware.commands import GuardedMove, MoveJoint, MoveLinear, ServoOff, ServoOn
+from firmware.milling import MillCavity
 from harness.scenarios.base import Operator
 
 HOME_Q = (0.0, math.pi / 2, 0.45, 0.0, 0.0)
@@ -36,11 +37,11 @@ def run(op: Operator, cmd: Any, timeout_s: float = 60.0) -> Generator[simpy.Even
     return ev
 
 
-def power_up(op: Operator) -> Generator[simpy.Event, Any, None]:
-    """Boot, the operator's power button, servo on."""
+def power_up(op: Operator, settle_s: float = 0.2) -> Generator[simpy.Event, Any, None]:
+    """Boot, `settle_s` after the NMT start, the operator's power button, servo on."""
     op.phase("boot")
     yield from op.wait_event("nmt_start", timeout_s=5.0)
-    yield op.wait(0.2)
+    yield op.wait(settle_s)
     op.phase("power_on")
     op.press_power_button()
     yield from op.wait_event("power_on", timeout_s=1.0)
@@ -51,6 +52,24 @@ def move_to(op: Operator, pose: tuple[float, ...], speed_m_s: float = 0.05
             ) -> Generator[simpy.Event, Any, None]:
     """Straight line of the tool point to pose (x, y, z, yaw, pitch)."""
     yield from run(op, MoveLinear(tuple(pose), speed_m_s=speed_m_s), 60.0)
+
+
+SETTLE_S = 0.3  # the tool settles over the cavity before the mill verb tares the force
+
+
+def approach_and_mill(op: Operator, cmd: MillCavity, start_m: tuple[float, float, float],
+                      speed_m_s: float) -> Generator[simpy.Event, Any, None]:
+    """Straight line through air to the cut path's start `start_m` (base frame, where the
+    PC's registration puts it), settle, mill (`cmd`), and back up 3 cm; StepFailed if a
+    command did not do its job."""
+    op.phase("approach")
+    yield from move_to(op, (*start_m, cmd.yaw_rad, 0.0), speed_m_s)
+    yield op.wait(SETTLE_S)
+    op.phase("mill")
+    yield from run(op, cmd, 1800.0)
+    op.phase("retract")
+    yield from move_to(op, (start_m[0], start_m[1], start_m[2] + 0.03, cmd.yaw_rad, 0.0),
+                       speed_m_s)
 
 
 def shut_down(op: Operator) -> Generator[simpy.Event, Any, None]:
