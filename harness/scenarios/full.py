@@ -25,19 +25,14 @@ from typing import Any
 import numpy as np
 import simpy
 
-from firmware.commands import IdentifyTool, Register
 from firmware.milling import MillCavity
 from harness.plan import Plan, load
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
 from harness.scenarios.cylinder_centre import centre_guess, find_centre
 from harness.scenarios.mill import APPROACH_SPEED_M_S, YAW_RAD, mill_metrics, plan
-from harness.scenarios.pin_registration import (
-    PinParams,
-    PinRegistrationScenario,
-    make_plan,
-    registration_metrics,
-)
+from harness.scenarios.pin_registration import PinParams
+from harness.scenarios.pins import find_pins, make_plan, registration_metrics
 from harness.scenarios.steps import (
     StepFailed,
     approach_and_mill,
@@ -45,7 +40,6 @@ from harness.scenarios.steps import (
     move_to,
     power_up,
     reports,
-    run,
     shut_down,
 )
 
@@ -99,11 +93,9 @@ class FullScenario(Scenario):
         system = op.system
         cavity, _, settings = plan(system.cfg)
         assert self.plan is not None
-        if (yield from _find_pins(op, self.params)) < 3:
+        if not (yield from find_pins(op, self.plan, self.params)):
             op.phase("stopped_pins_missing")
             return
-        op.phase("register")
-        yield from run(op, Register(self.plan.pins_ct_m, self.plan.cavity_centroid()), 5.0)
         if not (yield from self.calibration_check(op)):
             op.phase("stopped_calibration_check")
             return
@@ -208,53 +200,6 @@ class FullScenario(Scenario):
         for f in m.get("failures", []):
             lines.append(f"  failed: {f}")
         return lines
-
-
-def _find_pins(op: Operator, params: PinParams) -> Generator[simpy.Event, Any, int]:
-    """The three pins by ball-in-cone (TEMPORARY: the pin-registration scenario's steps until
-    harness.scenarios.pins lands); returns how many were found."""
-    scen = PinRegistrationScenario(params)
-    system = op.system
-    cfg = system.cfg
-    pins = system.plant_clock.sync().workspace.pins
-    rb = cfg.plant.tool("ball_probe").radius_m
-    ext = cfg.plant.femur.extender_length_m
-    from firmware.commands import BallInCone, ConfirmSeat
-
-    first = np.asarray(pins[0].axis_point())
-    yield from move_to(op, (*first[:2], first[2] + 0.06, 0.0, 0.0), 0.1)
-    op.phase("identify_tool")
-    yield from run(op, IdentifyTool(), 60.0)
-    for i in range(params.pins):
-        pin = pins[i]
-        sock, axis = np.asarray(pin.axis_point()), np.asarray(pin.axis())
-        seat = np.asarray(pin.seat_point(rb))
-        op.phase(f"pin{i + 1}_extender")
-        op.place_extender(i)
-        end = sock + axis * (ext + rb)
-        yield from move_to(op, (*(end + axis * 0.006), 0.0, 0.0), 0.05)
-        yield from scen.guide_to(op, end + axis * 0.0005)
-        op.teach()
-        yield from op.wait_event("taught", "PC", 2.0)
-        yield from move_to(op, (*(end + axis * 0.01), 0.0, 0.0), 0.02)
-        op.remove_extender(i)
-        op.phase(f"pin{i + 1}_socket")
-        side = np.cross(axis, [0.0, 1.0, 0.0])
-        side /= np.linalg.norm(side)
-        yield from move_to(op, (*(seat + axis * 0.005), 0.0, 0.0), 0.05)
-        yield from scen.guide_to(op, seat + axis * 0.0005 + side * params.socket_miss_m)
-        op.teach()
-        yield from op.wait_event("taught", "PC", 2.0)
-        op.phase(f"pin{i + 1}_seat")
-        yield from run(op, BallInCone(), 60.0)
-        prompt = reports(system, "confirm_seat")[-1]
-        accept = params.confirm == "yes" or (params.confirm == "auto" and not prompt["suspect"])
-        op.phase(f"pin{i + 1}_{'accepted' if accept else 'refused'}")
-        yield from run(op, ConfirmSeat(accept=accept), 60.0)
-        yield from move_to(op, (*(seat + axis * 0.015), 0.0, 0.0), 0.02)
-        if not accept:
-            break
-    return len(reports(system, "pin_found"))
 
 
 def calibration_spread_m(system: Any) -> float | None:
