@@ -43,7 +43,7 @@ def test_full_procedure_mills_the_planned_cavity_in_a_randomly_placed_femur(k, t
     mill_cmd = next(e for e in r.events if e["kind"] == "command"
                     and e.get("command") == "MillCavity")
     assert "ct_pose=None" in mill_cmd["args"]
-    assert m["calibration_check_mm"] <= 0.25
+    assert m["calibration_check_mm"] <= 0.1  # the tool model is right: the check passes
     assert max(m["pin_errors_mm"]) < 0.3 and m["tre_mm"] < 0.3
     assert m["peak_force_n"] <= m["max_force_n"]
     assert m["overcut_mm"] <= 0.5 and m["cavity_rms_mm"] <= 0.5, m

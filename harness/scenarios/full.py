@@ -3,8 +3,8 @@
 Boot, power on, servo on; with the ball probe: tool identification, the three locator pins by
 ball-in-cone (the surgeon guides the ball to each pin, the robot seats it by force control),
 registration of the plan's CT pins to the pins found (the PC's `register`), a calibration
-check (the post's top centre found at two tool orientations must agree within
-`CAL_CHECK_TOL_M`: a wrong tool model moves the two apart); the tool change (ball probe ->
+check (the post's top touched with the probe level and tilted two ways: the heights must agree
+within `CAL_CHECK_TOL_M`, a wrong tool model moves them apart); the tool change (ball probe ->
 cutter, the PC keeps its calibration); milling of the planned cavity with force-controlled
 velocity, placed by the registration the PC found (not the true pose); retract, home, servo
 off, power off.  A refused seat, a failed step or a failed calibration check ends the
@@ -25,14 +25,15 @@ from typing import Any
 import numpy as np
 import simpy
 
+from firmware.commands import PointOfContact
 from firmware.milling import MillCavity
 from harness.plan import Plan, load
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
-from harness.scenarios.cylinder_centre import centre_guess, find_centre
 from harness.scenarios.mill import APPROACH_SPEED_M_S, YAW_RAD, mill_metrics, plan
 from harness.scenarios.pin_registration import PinParams
 from harness.scenarios.pins import find_pins, make_plan, registration_metrics
+from harness.scenarios.point_of_contact import post_geometry
 from harness.scenarios.steps import (
     StepFailed,
     approach_and_mill,
@@ -40,11 +41,16 @@ from harness.scenarios.steps import (
     move_to,
     power_up,
     reports,
+    run,
     shut_down,
 )
 
-CAL_CHECK_TOL_M = 2.5e-4                    # the two post centres must agree this well
-CAL_CHECK_POSES = ((0.0, 0.0), (0.0, 0.35))  # (yaw, pitch) of the two searches (rad)
+# Calibration check: (yaw, pitch) of the probe at each touch of the post's top (rad).  A tool
+# offset error e across the tool moves a tilted touch's height by about e sin(pitch) (0.34 e)
+# from the level one, along the tool by e (1 - cos(pitch)) (0.06 e).
+CAL_CHECK_POSES = ((0.0, 0.0), (0.0, 0.35), (1.5708, 0.35))
+CAL_CHECK_TOL_M = 1.0e-4          # the heights must agree this well
+CAL_CHECK_CLEARANCE_M = 0.003     # each touch starts this far above the top
 
 
 def cavity_plan(cfg: Any, base: Plan) -> Plan:
@@ -80,25 +86,27 @@ class FullScenario(Scenario):
         cfg = system.cfg
         self.plan = cavity_plan(cfg, self.plan or make_plan(
             cfg, system.rngs["scenario"], self.params.ct_noise_m))
+        clear = False
         try:
             yield from power_up(op)
-            yield from self.procedure(op)
+            clear = yield from self.procedure(op)
         except StepFailed:
             pass  # recorded in the events (and the summary): shut down
-        yield from shut_down(op)
+        yield from shut_down(op, retreat=not clear)
 
-    def procedure(self, op: Operator) -> Generator[simpy.Event, Any, None]:
+    def procedure(self, op: Operator) -> Generator[simpy.Event, Any, bool]:
         """Pins, registration, calibration check, tool change, milling; returns early (a
-        phase `stopped_...` says why) when the cutter must not go near the bone."""
+        phase `stopped_...` says why) when the cutter must not go near the bone.  True when
+        it milled and retracted (the tool is clear above the bone)."""
         system = op.system
         cavity, _, settings = plan(system.cfg)
         assert self.plan is not None
         if not (yield from find_pins(op, self.plan, self.params)):
             op.phase("stopped_pins_missing")
-            return
+            return False
         if not (yield from self.calibration_check(op)):
             op.phase("stopped_calibration_check")
-            return
+            return False
         op.phase("tool_change")
         yield from move_to(op, (*self.path_start(system, 0.03), YAW_RAD, 0.0),
                            APPROACH_SPEED_M_S)
@@ -107,22 +115,29 @@ class FullScenario(Scenario):
                                       5.0)
         if ev.kind != "verb_done":
             op.phase("stopped_tool_change")
-            return
+            return False
         # The mill verb places the path by the PC's registration (ct_pose None); the
         # approach goes where the registration the PC reported puts the path's start.
         yield from approach_and_mill(op, MillCavity(cavity, None, settings, YAW_RAD),
                                      self.path_start(system), APPROACH_SPEED_M_S)
+        return True
 
     def calibration_check(self, op: Operator) -> Generator[simpy.Event, Any, bool]:
-        """The post's top centre at two orientations (ball probe); True if they agree."""
+        """The post's top touched from above (point of contact, paper 3.1) with the ball
+        probe level and tilted; True if the heights the PC measured agree."""
         cfg = op.system.cfg
-        guess = centre_guess(cfg, (0.0, 0.0, 0.0))
+        axis, _, top = post_geometry(cfg)
+        r = cfg.plant.tool("ball_probe").radius_m
+        start = np.array([axis[0], axis[1], top + r + CAL_CHECK_CLEARANCE_M])
         for k, (yaw, pitch) in enumerate(CAL_CHECK_POSES):
             op.phase(f"calibration_check_{k}")
-            yield from find_centre(op, guess, yaw, pitch, cfg.plant.post.radius_m, 0.003, 0.004)
+            yield from move_to(op, (*start[:2], start[2] + 0.01, yaw, pitch), 0.1)
+            yield from move_to(op, (*start, yaw, pitch), 0.02)
+            yield from run(op, PointOfContact((0.0, 0.0, -1.0)), 60.0)
         spread = calibration_spread_m(op.system)
         ok = spread is not None and spread <= CAL_CHECK_TOL_M
         op.phase(f"calibration_check_{'passed' if ok else 'failed'}")
+        yield from move_to(op, (*start[:2], start[2] + 0.03, 0.0, 0.0), 0.1)
         return ok
 
     @staticmethod
@@ -184,8 +199,8 @@ class FullScenario(Scenario):
                          f"rotation {m['rotation_error_deg']:.3f} deg, translation "
                          f"{m['translation_error_mm']:.3f} mm")
         if "calibration_check_mm" in m:
-            lines.append(f"  calibration check: post centres {m['calibration_check_mm']:.3f} "
-                         f"mm apart (tolerance {CAL_CHECK_TOL_M * 1e3:.2f} mm)")
+            lines.append(f"  calibration check: post top heights {m['calibration_check_mm']:.3f}"
+                         f" mm apart, level vs tilted (tolerance {CAL_CHECK_TOL_M * 1e3:.2f} mm)")
         if "overcut_mm" not in m or "mill_time_s" not in m:
             lines.append("  the procedure did not reach milling")
         else:
@@ -203,9 +218,10 @@ class FullScenario(Scenario):
 
 
 def calibration_spread_m(system: Any) -> float | None:
-    """Distance (m) between the last two post top centres the PC reported (None: fewer)."""
-    found = reports(system, "cylinder_centre")
-    if len(found) < 2:
+    """Largest difference (m) of the post-top heights of the check's contacts from the first
+    (level) one, as the PC reported them (None: the check did not finish)."""
+    found = reports(system, "point_of_contact")[-len(CAL_CHECK_POSES):]
+    if len(found) < len(CAL_CHECK_POSES):
         return None
-    a, b = (np.asarray(f["centre_m"]) for f in found[-2:])
-    return float(np.linalg.norm(a - b))
+    z = [f["point_m"][2] for f in found]
+    return float(max(abs(v - z[0]) for v in z[1:]))
