@@ -12,11 +12,16 @@ Material removal clears the voxels whose centres lie inside the burr sphere; eve
 position is recorded (the swept-sphere record), from which `overcut_m` computes how far the cut
 went outside a planned cavity exactly (sphere sweep against the cavity's signed distance).
 
-The grid lives in the bone's own frame: the base frame as the block was placed.  Two plant
+Three frames.  The grid is kept in the block's own frame (the base frame at the default pose,
+where `bone_min_m`/`bone_max_m` are given).  The femur may stand in any pose (`femur.pose`):
+the bone's frame is the base frame as the block was placed, reached from the grid by the pose,
+a rigid transform, so a sphere stays a sphere and removal is exact in any pose.  Two plant
 events change the bone after that: `scale_region` makes a ball of it harder (a local hard
-spot), and `set_displacement` moves the whole block rigidly (the femur slipping in its
-fixator).  Queries take base-frame points and the swept record stays in the bone's frame, so
-a cavity cut in the wrong place of a slipped bone shows as overcut against the plan.
+spot), and `set_displacement` moves the whole block rigidly from where it was placed (the
+femur slipping in its fixator).  Queries take base-frame points; the swept record keeps the
+centres in the bone's frame, so a cavity cut in the wrong place of a slipped bone shows as
+overcut against the plan.  `bbox` is the axis-aligned box around the block where it is now
+(conservative: outside the block the hardness is 0).
 """
 
 from __future__ import annotations
@@ -26,7 +31,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from plant.config import FemurBlockSpec
+from plant.config import FEMUR_DEFAULT_POSE, FemurBlockSpec
+from plant.posed import rotation_zyx
+
+
+def _box(points: list[tuple[float, float, float]]) -> tuple[float, ...]:
+    """The axis-aligned box (x0, y0, z0, x1, y1, z1) around `points`."""
+    return (*(min(p[a] for p in points) for a in range(3)),
+            *(max(p[a] for p in points) for a in range(3)))
 
 
 def _sphere_samples(n_per_axis: int = 5) -> list[tuple[float, float, float]]:
@@ -57,7 +69,14 @@ class Bone:
         self.initial_volume_m3 = float(np.prod(self.shape)) * self.voxel ** 3
         self.hardness_scale = 1.0     # "hard bone" plant event multiplies the field
         self.swept: list[tuple[float, float, float, float]] = []  # (x, y, z, radius)
-        self.bbox = (*spec.bone_min_m, *spec.bone_max_m)
+        # Grid frame <- bone frame (the pose's inverse, rows of [R^T | off]); None at the
+        # default pose.  The block's eight corners in the bone frame give `bbox`.
+        self._to_block: tuple[tuple[float, ...], ...] | None = None
+        self._corners = [(x, y, z) for x in (self.lo[0], self.hi[0])
+                         for y in (self.lo[1], self.hi[1]) for z in (self.lo[2], self.hi[2])]
+        if tuple(spec.pose) != FEMUR_DEFAULT_POSE:
+            self._pose_block(spec)
+        self.bbox = _box(self._corners)
         # Rigid displacement of the block (p_base = R p_bone + o); None while in place.
         self._moved: tuple[tuple[tuple[float, float, float], ...],
                            tuple[float, float, float]] | None = None
@@ -84,6 +103,27 @@ class Bone:
             self._hardness = np.broadcast_to(grid, self.shape).copy()
         return self._hardness
 
+    def _pose_block(self, spec: FemurBlockSpec) -> None:
+        """Grid frame <- bone frame: p_block = R^T (p - t) + d (d: the default pose's
+        translation); the eight corners moved to the bone frame."""
+        r = rotation_zyx(*spec.pose[3:6])
+        t, d = spec.pose[0:3], FEMUR_DEFAULT_POSE[0:3]
+        # Rows of R^T and the offset d - R^T t, so p_block = R^T p + off.
+        rt = tuple(tuple(r[j][i] for j in range(3)) for i in range(3))
+        off = tuple(d[i] - sum(rt[i][j] * t[j] for j in range(3)) for i in range(3))
+        self._to_block = tuple((*rt[i], off[i]) for i in range(3))
+        posed = (np.asarray(self._corners) - np.asarray(d)) @ np.asarray(r).T + np.asarray(t)
+        self._corners = [tuple(float(v) for v in c) for c in posed]
+
+    def _block(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """A bone-frame point in the grid's frame (identity at the default pose)."""
+        m = self._to_block
+        if m is None:
+            return x, y, z
+        a, b, c = m
+        return (a[0] * x + a[1] * y + a[2] * z + a[3], b[0] * x + b[1] * y + b[2] * z + b[3],
+                c[0] * x + c[1] * y + c[2] * z + c[3])
+
     def set_displacement(self, rotation: tuple[tuple[float, float, float], ...],
                          origin_m: tuple[float, float, float]) -> None:
         """Move the block rigidly: a bone-frame point p is at R p + origin in the base frame
@@ -92,15 +132,10 @@ class Bone:
         o = tuple(float(v) for v in origin_m)
         if tuple(map(tuple, rotation)) == identity and not any(o):
             self._moved = None
-            self.bbox = (*self.spec.bone_min_m, *self.spec.bone_max_m)
-            return
-        r = tuple(tuple(float(v) for v in row) for row in rotation)
-        self._moved = (r, o)  # type: ignore[assignment]
-        lo, hi = self.spec.bone_min_m, self.spec.bone_max_m
-        corners = [self.to_base((x, y, z)) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                   for z in (lo[2], hi[2])]
-        self.bbox = (*(min(c[a] for c in corners) for a in range(3)),
-                     *(max(c[a] for c in corners) for a in range(3)))
+        else:
+            r = tuple(tuple(float(v) for v in row) for row in rotation)
+            self._moved = (r, o)  # type: ignore[assignment]
+        self.bbox = _box([self.to_base(c) for c in self._corners])
 
     def to_base(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
         """A bone-frame point in the base frame (the block's displacement applied)."""
@@ -128,7 +163,7 @@ class Bone:
         if not (radius_m > 0 and scale > 0):
             raise ValueError("scale_region: radius_m and scale must be > 0")
         x, y, z = (float(v) for v in centre_m)
-        sl, mask = self._ball(x, y, z, radius_m)
+        sl, mask = self._ball(*self._block(x, y, z), radius_m)
         if mask is None:
             return lambda: None
         block = self.hardness[sl]
@@ -164,6 +199,8 @@ class Bone:
     def _index(self, x: float, y: float, z: float) -> tuple[int, int, int] | None:
         if self._moved is not None:
             x, y, z = self.to_bone(x, y, z)
+        if self._to_block is not None:
+            x, y, z = self._block(x, y, z)
         i = int((x - self.lo[0]) / self.voxel)
         j = int((y - self.lo[1]) / self.voxel)
         k = int((z - self.lo[2]) / self.voxel)
@@ -195,7 +232,7 @@ class Bone:
         frame."""
         x, y, z = self.to_bone(x, y, z)
         self.swept.append((x, y, z, r))
-        sl, mask = self._ball(x, y, z, r)
+        sl, mask = self._ball(*self._block(x, y, z), r)
         if mask is None:
             return 0.0
         block = self.hardness[sl]

@@ -61,11 +61,8 @@ class PlantEvents:
                            scale: float) -> Callable[[], None]:
         """Plant event "local hard spot": the bone within `radius_m` of `centre_ct_m` (CT
         frame: p_base = R p_ct + t of `femur.pose`) has its hardness multiplied by `scale`.
-        Returns the function that takes the spot away (what was cut stays cut).  A femur
-        without a voxel bone (a posed block, which is not milled) has no bone to harden."""
+        Returns the function that takes the spot away (what was cut stays cut)."""
         bone = self.workspace.bone  # type: ignore[attr-defined]
-        if bone is None:
-            return lambda: None
         pose = self.cfg.femur.pose  # type: ignore[attr-defined]
         centre = apply(rotation_zyx(*pose[3:6]), pose[0:3], centre_ct_m)
         restore = bone.scale_region(centre, radius_m, scale)

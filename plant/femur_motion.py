@@ -73,6 +73,5 @@ class FemurMotion:
         ws.pins[:] = pins
         for name, prim in self._parts.items():
             ws.add(prim if back else displaced(prim, r, o), name in self._probe_only)
-        if ws.bone is not None:
-            ws.bone.set_displacement(r, o)
-            ws.bone = ws.bone   # a new version: cached clearances near the bone are stale
+        ws.bone.set_displacement(r, o)
+        ws.bone = ws.bone   # a new version: cached clearances near the bone are stale

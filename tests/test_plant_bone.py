@@ -147,3 +147,30 @@ def test_harder_bone_slows_a_stalled_burr_at_once() -> None:
     assert v_soft > 0.0 and f_soft > 15.0
     assert math.isclose(f_hard, f_soft, rel_tol=0.05)     # the same push ...
     assert math.isclose(v_soft / v_hard, 10.0, rel_tol=0.2)   # ... ten times the resistance
+
+
+def test_posed_and_slipped_bone_moves_rigidly() -> None:
+    """A femur placed in a tilted pose and then slipped: every material point keeps its
+    hardness at its moved place (the slip applied here with numpy), the swept
+    record stays where the block was placed, and the box holds the moved corners."""
+    pose = (0.52, 0.05, 0.11, 0.10, -0.15, 0.40)
+    spec = FemurBlockSpec(pose=pose)
+    placed, slipped = Bone(spec), Bone(spec)
+    r_slip = np.array([[math.cos(0.05), -math.sin(0.05), 0], [math.sin(0.05), math.cos(0.05), 0],
+                       [0, 0, 1]])
+    o_slip = np.array([0.002, -0.001, 0.0005])
+    slipped.set_displacement(tuple(map(tuple, r_slip)), tuple(o_slip))
+    rng = np.random.default_rng(7)
+    lo, hi = np.array(placed.bbox[:3]), np.array(placed.bbox[3:])
+    inside = 0
+    for p in rng.uniform(lo, hi, size=(400, 3)):
+        h = placed.hardness_at(*p)
+        inside += h > 0
+        q = r_slip @ p + o_slip
+        assert math.isclose(slipped.hardness_at(*q), h, abs_tol=1e-6)
+        assert all(slipped.bbox[i] - 1e-12 <= q[i] <= slipped.bbox[3 + i] for i in range(3)
+                   if h > 0)
+    assert inside > 50  # the sample reached the bone, not only the box around it
+    c = r_slip @ np.array([0.56, 0.0, 0.09]) + o_slip
+    slipped.remove_sphere(*c, 0.002)
+    assert np.allclose(slipped.swept[-1][:3], [0.56, 0.0, 0.09], atol=1e-12)

@@ -29,4 +29,4 @@ def get(name: str) -> type[Scenario]:
     return _SCENARIOS.get(name)
 
 
-DEFAULT_SCENARIO = "move"  # until the full procedure exists
+DEFAULT_SCENARIO = "full"  # the procedure of the paper's section 1.1
