@@ -113,22 +113,28 @@ class AxisTuning:
     damping: float = 1.0
     ferr_limit: float = 0.02  # rad or m
     v_max: float = 1.5  # rad/s or m/s
+    friction_ff: float = 0.0  # N m or N: Coulomb feed-forward (commissioning estimate)
+    friction_ff_vel: float = 1e-6  # rad/s or m/s: reference speed of the whole feed-forward
 
     def __post_init__(self) -> None:
-        for name in ("bandwidth_hz", "damping", "ferr_limit", "v_max"):
+        for name in ("bandwidth_hz", "damping", "ferr_limit", "v_max", "friction_ff_vel"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+        if self.friction_ff < 0:
+            raise ValueError(f"friction_ff: must be >= 0, got {self.friction_ff}")
 
 
 @dataclass(frozen=True)
 class ServoTuning:
     """Per-axis servo tuning of the ACC firmware."""
 
-    theta1: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 1.5))
-    theta2: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 2.0))
-    z: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.003, 0.2))
-    roll: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0))
-    pitch: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0))
+    # friction_ff: the Coulomb friction measured at commissioning (the drive effort to creep
+    # up minus down, halved), here the drawing's values; docs/firmware.md explains why.
+    theta1: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 1.5, 1.5))
+    theta2: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 2.0, 1.0))
+    z: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.003, 0.2, 10.0))
+    roll: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0, 0.1))
+    pitch: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0, 0.1))
 
     def axis(self, name: str) -> AxisTuning:
         return getattr(self, name)
@@ -262,7 +268,8 @@ class SystemConfig:
                     torque_per_volt=j.output_torque_per_volt, inertia=j.nominal_inertia,
                     gravity_load=p.gravity_loads[AXIS_INDEX[name]], limit_min=j.lower_limit,
                     limit_max=j.upper_limit, ferr_limit=t.ferr_limit, v_max=t.v_max,
-                    bandwidth_hz=t.bandwidth_hz, damping=t.damping))
+                    bandwidth_hz=t.bandwidth_hz, damping=t.damping,
+                    friction_ff=t.friction_ff, friction_ff_vel=t.friction_ff_vel))
             except ValueError as exc:
                 raise ValueError(f"plant.joints.{AXIS_INDEX[name]}: the ACC firmware's "
                                  f"nominal numbers follow from this joint ({exc})") from None

@@ -58,6 +58,10 @@ class AccChannelConfig:
     torque_per_volt   output torque [N m/V] or force [N/V] per DAC volt; for 'rpm', rpm/V
     inertia           nominal inertia [kg m^2] or mass [kg] seen at the output
     gravity_load      torque/force the actuator must supply along +axis to hold still (Z: m g)
+    friction_ff       Coulomb friction feed-forward [N m or N]: added in the direction of the
+                      reference velocity (docs/firmware.md, "Friction feed-forward")
+    friction_ff_vel   reference speed [unit/s] at which the feed-forward is whole; below it
+                      it ramps linearly through zero, so a reference at rest gets none
     """
 
     name: str
@@ -74,8 +78,12 @@ class AccChannelConfig:
     damping: float = 1.0
     integral_pole_ratio: float = 1.0  # a: real pole at -a w for the integrator
     vel_filter_hz: float = 200.0
+    friction_ff: float = 0.0
+    friction_ff_vel: float = 1e-6
 
     def __post_init__(self) -> None:
+        if self.friction_ff < 0 or not self.friction_ff_vel > 0:
+            raise ValueError(f"{self.name}: friction_ff >= 0 and friction_ff_vel > 0")
         if self.kind not in ("rot", "lin", "rpm"):
             raise ValueError(f"{self.name}: kind must be rot, lin or rpm")
         if self.kind != "rpm" and (self.counts_per_unit <= 0 or self.inertia <= 0
@@ -144,7 +152,8 @@ class _Channel:
                  "pos", "vel", "integ", "active", "enable_req", "faults", "emcy_sent",
                  "p0", "t0", "v", "t_end", "a_ff", "target", "volts", "rpm_cmd",
                  "ferr_sync", "is_rpm", "cpu", "inertia", "gravity", "ferr_limit",
-                 "limit_min", "limit_max", "v_trip", "dac", "probe_ferr", "probe_dac")
+                 "limit_min", "limit_max", "v_trip", "dac", "probe_ferr", "probe_dac",
+                 "fric", "fric_slope")
 
     def __init__(self, cfg: AccChannelConfig, servo_period_s: float,
                  overspeed_factor: float = 1.5) -> None:
@@ -158,6 +167,8 @@ class _Channel:
         self.cpu = cfg.counts_per_unit
         self.inertia = cfg.inertia
         self.gravity = cfg.gravity_load
+        self.fric = cfg.friction_ff
+        self.fric_slope = cfg.friction_ff / cfg.friction_ff_vel
         self.ferr_limit = cfg.ferr_limit
         self.limit_min = cfg.limit_min
         self.limit_max = cfg.limit_max
@@ -292,8 +303,11 @@ class AccFirmware:
                 self._fault(i, c, FAULT_AMP, vel)
             else:
                 a_ff = c.a_ff if vref != 0.0 else 0.0
+                # Coulomb feed-forward along the reference's direction, ramped near rest
+                f_ff = c.fric_slope * vref
+                f_ff = c.fric if f_ff > c.fric else (-c.fric if f_ff < -c.fric else f_ff)
                 volts = (c.inertia * a_ff + c.kp * e + c.kd * (vref - vel) + c.ki * c.integ
-                         + c.gravity) * c.inv_tpv
+                         + c.gravity + f_ff) * c.inv_tpv
                 # Conditional integration: stop integrating while the DAC is saturated in the
                 # direction the error would push it (no windup against the amplifier limit).
                 if volts >= lim:

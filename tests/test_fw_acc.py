@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 from fakehal import FakeBoardHal
@@ -462,3 +463,79 @@ def test_overspeed_latches_amp_fault_one_emcy_and_disables() -> None:
     st = _status_at_sync(hal, fw)
     assert (st["theta1_enabled"], st["theta1_amp_fault"]) == (0, 1)
     assert len(_emcys(hal)) == 1 and hal.last_dac(0) == 0 and not hal.amp[0]
+
+
+class FrictionSim(Sim):
+    """Sim with Coulomb friction `fc` [N m] on the motor, static = kinetic, exact stick."""
+
+    def __init__(self, fc: float, friction_ff: float) -> None:
+        super().__init__()
+        self.fc = fc
+        chans = tuple(replace(c, friction_ff=friction_ff) for c in self.fw.cfg.channels)
+        self.fw = AccFirmware(AccConfig(1, channels=chans), self)
+
+    def run(self, until_ns: int, setpoint=None, dt_ns: int = 100_000) -> list[tuple]:
+        log = []
+        dt = dt_ns * 1e-9
+        while self.t < until_ns:
+            self.t += dt_ns
+            for i in range(2):
+                u = self.kt[i] * self.volts[i] if (self.amp[i] and self.power) else 0.0
+                v_free = self.v[i] + u / self.J[i] * dt  # velocity without friction
+                cap = self.fc * dt / self.J[i]           # what friction can remove in dt
+                self.v[i] = (0.0 if abs(v_free) <= cap
+                             else v_free - math.copysign(cap, v_free))
+                self.q[i] += self.v[i] * dt
+            if (self.t - 300_000) % 1_000_000 == 0:
+                self.fw.on_tick()
+            if self.t % T_PC == 0:
+                self.fw.on_frame(cm.SYNC_ID, bytes([1]))
+                log.append((self.t, tuple(self.q)))
+            if setpoint is not None and self.t % T_PC == 1_500_000:
+                k = self.t // T_PC
+                q0, q1 = setpoint((k + 1) * T_PC * 1e-9)
+                self.frame("ACC1_SETPOINT", round(q0 / 1e-6), round(q1 / 1e-6))
+        return log
+
+
+def _triangle(t: float) -> tuple[float, float]:
+    """A slow back-and-forth (2e-3 rad/s, reversal every second): friction's worst case."""
+    s = (t - 0.2) % 2.0
+    x = 2e-3 * (s if s < 1.0 else 2.0 - s) if t > 0.2 else 0.0
+    return (x, -x)
+
+
+@pytest.mark.parametrize("ff", [0.0, 4.0])
+def test_friction_feedforward_adds_coulomb_along_the_reference(ff: float) -> None:
+    """The DAC carries sign(v_ref) * friction_ff / torque_per_volt on top of the plain law
+    (same state, same set-point: only the feed-forward differs), and none at rest."""
+    plain, comp = FrictionSim(0.0, 0.0), FrictionSim(0.0, ff)
+    for sim in (plain, comp):
+        sim.boot()
+        sim.run(100_000_000)
+        at_rest = sim.volts[0]
+        assert sim.fw.ch[0].v == 0.0
+        sim.run(300_000_000, lambda t: (0.01 * t, -0.01 * t))
+    assert at_rest == pytest.approx(0.0, abs=1e-3)
+    # q and v differ a little once the feed-forward acted: compare the law term by term
+    c = comp.fw.ch[0]
+    assert c.v > 0.0
+    lsb = 10.0 / 32767
+    dv = comp.volts[0] - plain.volts[0]
+    expect = ff / comp.kt[0]
+    pid_diff = (c.kp * (plain.fw.ch[0].pos - c.pos) + c.kd * (plain.fw.ch[0].vel - c.vel)
+                + c.ki * (c.integ - plain.fw.ch[0].integ)) / comp.kt[0]
+    assert dv == pytest.approx(expect + pid_diff, abs=2 * lsb)
+
+
+def test_friction_feedforward_removes_the_reversal_stick() -> None:
+    """Against 3 N m of Coulomb friction the plain PID sticks at every reversal of a slow
+    triangle and lags; the feed-forward (the friction's value) cuts the worst error 3x."""
+    worst = {}
+    for ff in (0.0, 3.0):
+        sim = FrictionSim(3.0, ff)
+        sim.boot()
+        log = sim.run(4_500_000_000, _triangle)
+        worst[ff] = max(abs(q[0] - _triangle(t * 1e-9)[0]) for t, q in log
+                        if t > 400_000_000)
+    assert worst[0.0] > 3.0 * worst[3.0], worst
