@@ -12,7 +12,12 @@ One axis along the pressing direction, linearised about the contact's equilibriu
   m s^3 + Kd s^2 + Kp s + Ki = m (s + w)(s + w)^2 (bandwidth w, damping 1, integrator pole
   ratio 1), velocity from a first-order filtered difference;
 * optionally a load spring on the servo (`load_ratio` = its stiffness over m w^2): the
-  contact force the axis itself holds against.
+  contact force the axis itself holds against;
+* optionally a compliant wrist between the axis and the contact (`wrist_ratio`): a second
+  servo of the same design, held at rest, whose yield along the pushing direction adds to the
+  axis's position; `wrist_ratio` = k_e c^2 / (m_w w^2), with m_w the wrist's tip-referred mass
+  (its inertia over the lever squared) and c the cosine between the push and the direction
+  the wrist moves the tip.  Its integrator makes it rigid at rest, not within a tick.
 
 Everything scales with the mass, so it is left at 1.  `onset_a` bisects on a = G k_e T for
 the loop's growth (a decaying or growing response to a set-point perturbation).
@@ -26,14 +31,16 @@ import math
 def _response(a: float, *, T: float = 0.0182, bandwidth_hz: float = 8.0,
               force_age_s: float = 0.8e-3, setpoint_delay_s: float = 1.6e-3,
               servo_phase_s: float = 0.5e-3, load_ratio: float = 0.0,
-              ticks: int = 260) -> list[float]:
+              wrist_ratio: float = 0.0, ticks: int = 260) -> list[float]:
     """|F_k| (normalised) per PC tick after a unit set-point step, at loop gain a."""
     w = 2.0 * math.pi * bandwidth_hz
     kp, ki, kd = 3.0 * w * w, w ** 3, 3.0 * w
     kl = load_ratio * w * w
+    kw = wrist_ratio * w * w
+    y = vy = y_prev = vel_y = integ_y = u_y = 0.0  # the wrist's yield (tip units) and servo
     ts, h = 1e-3, 1e-4                  # servo period, plant sub-step
     beta = 1.0 - math.exp(-2.0 * math.pi * 200.0 * ts)
-    x = v = 0.0                         # plant
+    x = v = 0.0                         # plant (the axis)
     pos_prev = vel = integ = u = 0.0    # servo state
     p0, t0, slope, a_ff = 0.0, 0.0, 0.0, 0.0
     s = 1.0                             # the set-point, perturbed
@@ -46,7 +53,7 @@ def _response(a: float, *, T: float = 0.0182, bandwidth_hz: float = 8.0,
     for k in range(ticks):
         tk = k * T
         # the force the PC reads at this tick (sampled force_age_s before it)
-        f = k_e * _interp(hist, tk - force_age_s, x)
+        f = k_e * _interp(hist, tk - force_age_s, x + y)
         out.append(abs(f))
         s_next = s - T * g * f
         arrived = False
@@ -66,9 +73,15 @@ def _response(a: float, *, T: float = 0.0182, bandwidth_hz: float = 8.0,
                 e = ref - x
                 u = a_ff + kp * e + kd * (slope - vel) + ki * integ
                 integ += e * ts
-            v += h * (u - kl * x)
+                vel_y += beta * ((y - y_prev) / ts - vel_y)
+                y_prev = y
+                u_y = -kp * y - kd * vel_y + ki * integ_y
+                integ_y -= y * ts
+            v += h * (u - kl * (x + y))
             x += h * v
-            hist.append((t + h, x))
+            vy += h * (u_y - kw * (x + y))
+            y += h * vy
+            hist.append((t + h, x + y))
         s = s_next
         if len(hist) > 4 * n_sub:
             del hist[: n_sub]
