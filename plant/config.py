@@ -346,7 +346,7 @@ class PlantConfig:
             raise ValueError(f"initial_tool: unknown tool {self.initial_tool!r}")
         for j in self.joints:
             if j.gear_ratio <= 0 or j.stiffness <= 0 or j.motor_inertia_kgm2 <= 0:
-                raise ValueError(f"joints.{j.name}: gear_ratio, stiffness, motor inertia > 0")
+                raise ValueError(f"joints.{j.name}: gear_ratio, stiffness, motor_inertia_kgm2 > 0")
             if j.prismatic and j.screw_lead_m <= 0:
                 raise ValueError(f"joints.{j.name}: prismatic joint needs screw_lead_m > 0")
             if not j.lower_limit < j.upper_limit:
