@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from plant import joint_step
 from plant.config import SPINDLE, PlantConfig
 
 DAC_LIMIT_V = 10.0   # amplifier command range, +-
@@ -37,6 +38,7 @@ class Drives:
         self._power = False
         self.torque = [0.0] * 5           # amplifier output, output-referred (N m, N)
         self.friction_cap = [0.0] * 5     # Coulomb friction plus the brake when it holds
+        self.inputs = joint_step.vector(10)  # torque then friction_cap, as joint_step reads them
         self.spin_target_rpm = 0.0
         self.rpm = 0.0
         self._update_all()
@@ -82,11 +84,13 @@ class Drives:
             return
         if live:
             ilim, apv, kt, trans = self._amp_const[axis]
-            self.torque[axis] = clip(apv * self._volts[axis], -ilim, ilim) * kt / trans
+            torque = clip(apv * self._volts[axis], -ilim, ilim) * kt / trans
         else:
-            self.torque[axis] = 0.0
+            torque = 0.0
         # Fail-safe brake: released only while the axis is powered and enabled.
-        self.friction_cap[axis] = self._coulomb[axis] + (0.0 if live else self._brake[axis])
+        cap = self._coulomb[axis] + (0.0 if live else self._brake[axis])
+        self.torque[axis] = self.inputs[axis] = torque
+        self.friction_cap[axis] = self.inputs[5 + axis] = cap
 
     def step_spindle(self, h: float) -> None:
         """First-order velocity loop of the spindle over h seconds (at its target: no change)."""

@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from plant import kinematics
+from plant import joint_step, kinematics
 from plant.config import PITCH, PlantConfig, Z
 from plant.contact import Primitive
 from plant.drives import Drives
@@ -36,11 +36,13 @@ from plant.workspace import Workspace, build_default
 _sin = math.sin
 _cos = math.cos
 _tuple_new = tuple.__new__
+_NO_LOADS = (0.0, 0.0, 0.0, 0.0, 0.0)  # tool loads in free space
 
 
 class JointConst(NamedTuple):
     """One joint's drive train and stops, output-referred: the joint spring and its
-    structural damping, the reflected motor inertia, the viscous friction, the limits."""
+    structural damping, the reflected motor inertia, the viscous friction, the limits and the
+    hard stop's spring and damper (the field order is `joint_step`'s row layout)."""
 
     stiffness: float
     damping: float
@@ -48,6 +50,8 @@ class JointConst(NamedTuple):
     viscous: float
     lower: float
     upper: float
+    stop_stiffness: float
+    stop_damping: float
 
 
 class Plant:
@@ -65,13 +69,10 @@ class Plant:
         self._sensor = ForceSensor(cfg.sensor, e.sensor_rotation_rad,
                                    cfg.geometry.sensor_offset_m, cfg.gravity_mps2, rng)
         self._k = [j.stiffness for j in js]
-        self._lo = [j.lower_limit for j in js]
-        self._hi = [j.upper_limit for j in js]
-        self._kstop = [j.stop_stiffness or j.stiffness for j in js]
-        self._cstop = [5.0 * j.damping for j in js]
         self._trans = [j.transmission for j in js]
-        self._joints = [JointConst(j.stiffness, j.damping, j.reflected_motor_inertia,
-                                   j.viscous_friction, j.lower_limit, j.upper_limit) for j in js]
+        joints = [JointConst(j.stiffness, j.damping, j.reflected_motor_inertia,
+                             j.viscous_friction, j.lower_limit, j.upper_limit,
+                             j.stop_stiffness or j.stiffness, 5.0 * j.damping) for j in js]
         self._max_step_s = cfg.max_step_s
         lk = cfg.links
         g = cfg.gravity_mps2
@@ -85,6 +86,13 @@ class Plant:
                     + lk.m2_kg * self._l1 ** 2)
         self._ib = lk.m2_kg * self._l1 * lk.lc2_m
         self._id = lk.i2_kgm2 + lk.m2_kg * lk.lc2_m ** 2
+        # The step's constants, laid out as joint_step.step reads them.
+        c = joint_step.vector(joint_step.N_CONST)
+        consts = [x for j in joints for x in j]
+        consts += [self._ia, self._ib, self._id, self._w_z, self._m_z, self._j_roll,
+                   self._j_pitch, self._w_pitch]
+        c[:] = consts
+        self._c = c
         self.workspace: Workspace = build_default(cfg) if cfg.with_environment else Workspace()
         self._contact = ToolContact(cfg, self.workspace)
         self._tool_name = ""
@@ -103,6 +111,13 @@ class Plant:
         xm[PITCH] += self._w_pitch * math.sin(qs[PITCH]) / self._k[PITCH]
         # The state, one flat list: q (output shafts), v, motor positions, motor velocities.
         self._s = qs + [0.0] * 5 + xm + [0.0] * 5
+        # The integrator's own copy (a float64 array for the compiled kernel; else the list).
+        x = joint_step.vector(20)
+        if isinstance(x, list):
+            self._x = self._s
+        else:
+            x[:] = self._s
+            self._x = x
         self._contact.reset()
         self._invalidate()
         self._geom()
@@ -333,18 +348,11 @@ class Plant:
         g = self._g
         return kinematics.flange_rotation(g[4], self._s[PITCH])
 
-    def _stop_torque(self, i: int, qi: float, vi: float) -> float:
-        """Hard stop (spring-damper) beyond a joint limit."""
-        lo = self._lo[i]
-        if qi < lo:
-            return self._kstop[i] * (lo - qi) - self._cstop[i] * vi
-        return self._kstop[i] * (self._hi[i] - qi) - self._cstop[i] * vi
-
     def _step(self, h: float) -> None:
-        """One semi-implicit Euler step of length h: tool loads, motor sides, output sides."""
+        """One semi-implicit Euler step of length h: tool loads, then `joint_step.step` (the
+        motor sides and output sides, compiled when numba is installed)."""
         s = self._s
-        q0, q1, q2, q3, q4, v0, v1, v2, v3, v4 = s[0:10]
-        sp = _sin(q4)
+        q0, q1, q2, q3, q4 = s[0:5]
         # --- free space?  While the rigid tool point stays inside the cached clearance cube
         # nothing can touch it.  Its displacement since the scan is bounded by joint motion
         # times lever arms, so the trigonometry is not even needed to know that.
@@ -352,56 +360,13 @@ class Plant:
         if (lever0 * abs(q0 - f0) + lever1 * abs(q1 - f1) + abs(q2 - f2)
                 + lever_tool * (abs(q3 - f3) + abs(q4 - f4)) < clear
                 and version == self.workspace.version):
-            e0 = e1 = e2 = e3 = e4 = 0.0
+            loads = _NO_LOADS
         else:
-            e0, e1, e2, e3, e4 = self._tool_loads(h, s[0:5], s[5:10], sp)
-        # --- each joint: the spring torque, the motor side (viscous friction implicit,
-        # Coulomb friction and the brake an exact stick: the motor stops when its drive torque
-        # cannot break it loose), the hard stop on the output side
-        ns = s[:]                         # the new state
-        ts = [0.0] * 5
-        torque = self._drives.torque
-        friction_cap = self._drives.friction_cap
-        for i, (k, c, inertia, viscous, lo, hi) in enumerate(self._joints):
-            qi = s[i]
-            vi = s[5 + i]
-            xm = s[10 + i]
-            vm = s[15 + i]
-            t = k * (xm - qi) + c * (vm - vi)
-            a = h / inertia
-            vp = vm + a * (torque[i] - t)
-            cap = a * friction_cap[i]
-            if vp > cap:
-                vm = (vp - cap) / (1.0 + a * viscous)
-            elif vp < -cap:
-                vm = (vp + cap) / (1.0 + a * viscous)
-            else:
-                vm = 0.0
-            ns[10 + i] = xm + h * vm
-            ns[15 + i] = vm
-            if not lo <= qi <= hi:
-                t += self._stop_torque(i, qi, vi)
-            ts[i] = t
-        ts0, ts1, ts2, ts3, ts4 = ts
-        # --- output side: coupled theta1/theta2, then the decoupled axes
-        ia, ib, m22 = self._ia, self._ib, self._id
-        c2 = _cos(q1)
-        s2 = _sin(q1)
-        m11 = ia + 2.0 * ib * c2
-        m12 = m22 + ib * c2
-        hh = ib * s2
-        r1 = ts0 + e0 + hh * (2.0 * v0 * v1 + v1 * v1)
-        r2 = ts1 + e1 - hh * v0 * v0
-        det = m11 * m22 - m12 * m12
-        v0n = v0 + h * (m22 * r1 - m12 * r2) / det
-        v1 = v1 + h * (m11 * r2 - m12 * r1) / det
-        v0 = v0n
-        v2 += h * (ts2 - self._w_z + e2) / self._m_z
-        v3 += h * (ts3 + e3) / self._j_roll
-        v4 += h * (ts4 - self._w_pitch * sp + e4) / self._j_pitch
-        ns[0:10] = (q0 + h * v0, q1 + h * v1, q2 + h * v2, q3 + h * v3, q4 + h * v4,
-                    v0, v1, v2, v3, v4)
-        self._s = ns
+            loads = self._tool_loads(h, s[0:5], s[5:10], _sin(q4))
+        x = self._x
+        joint_step.step(x, self._drives.inputs, loads, self._c, h)
+        if x is not s:
+            self._s = x.tolist()
         self._stale = True
         if self._drives.rpm != self._drives.spin_target_rpm:
             self._drives.step_spindle(h)

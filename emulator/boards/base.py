@@ -54,7 +54,7 @@ class PlantClock:
         self._t = -1
 
     def sync(self) -> Any:
-        # The ACC's encoder and DAC paths repeat these four lines inline (hottest path).
+        # Every encoder read, DAC write and A/D sample comes through here (the hottest path).
         now = self.env._now  # the property costs a call on the hottest path of the emulator
         if now != self._t:
             self.plant.advance_to(now)

@@ -1,0 +1,123 @@
+"""The arm's integration step (joints and output side), compiled when numba is installed.
+
+`joint_step` is one semi-implicit Euler step of length h of the five joints: the spring
+torque, the motor side (viscous friction implicit, Coulomb friction and the brake an exact
+stick), the hard stops, then the output side (coupled theta1/theta2, the decoupled axes).  It
+updates the state in place and is written once, in plain Python on indexable sequences, so the
+same source runs as Python (on lists) and compiled by numba (on float64 arrays): the
+arithmetic is the same operations in the same order, no fast-math, so both give the same bits
+(tests/test_joint_step.py checks it).
+
+`KERNEL` says which one `Plant` uses: "python" unless the environment variable
+ROBODOC_EMU_KERNEL=numba asks for the compiled one and numba imports (`pip install
+'.[fast]'`); without numba it falls back to the plain step, with a warning.  The plain step is
+the default because importing numba costs about as much CPU as the compiled step saves on the
+reference scenario (docs/performance.md has the figures); long runs (`mill`) gain.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from typing import Any
+
+# Layout of the constants vector `c` (one row of 8 per joint, then the arm's own numbers).
+JOINT_STRIDE = 8  # stiffness, damping, inertia, viscous, lower, upper, stop k, stop c
+ARM = 5 * JOINT_STRIDE  # ia, ib, id, w_z, m_z, j_roll, j_pitch, w_pitch
+N_CONST = ARM + 8
+
+
+def joint_step(s: Any, u: Any, e: Any, c: Any, h: float) -> None:
+    """One step of length h (s) of the state s (q[5], v[5], motor q[5], motor v[5]) under the
+    drive inputs u (torque[5], friction capacity[5]) and the tool loads e (generalised forces,
+    5), with the constants c (layout above).  In place."""
+    ts0 = ts1 = ts2 = ts3 = ts4 = 0.0
+    for i in range(5):
+        o = i * JOINT_STRIDE
+        qi = s[i]
+        vi = s[5 + i]
+        xm = s[10 + i]
+        vm = s[15 + i]
+        t = c[o] * (xm - qi) + c[o + 1] * (vm - vi)
+        a = h / c[o + 2]
+        vp = vm + a * (u[i] - t)
+        cap = a * u[5 + i]
+        if vp > cap:
+            vm = (vp - cap) / (1.0 + a * c[o + 3])
+        elif vp < -cap:
+            vm = (vp + cap) / (1.0 + a * c[o + 3])
+        else:
+            vm = 0.0
+        s[10 + i] = xm + h * vm
+        s[15 + i] = vm
+        lo = c[o + 4]
+        hi = c[o + 5]
+        if qi < lo:  # hard stop (spring-damper) beyond a joint limit
+            t += c[o + 6] * (lo - qi) - c[o + 7] * vi
+        elif not qi <= hi:  # (a NaN position takes this branch, as it always did)
+            t += c[o + 6] * (hi - qi) - c[o + 7] * vi
+        if i == 0:
+            ts0 = t
+        elif i == 1:
+            ts1 = t
+        elif i == 2:
+            ts2 = t
+        elif i == 3:
+            ts3 = t
+        else:
+            ts4 = t
+    q0, q1, q2, q3, q4 = s[0], s[1], s[2], s[3], s[4]
+    v0, v1, v2, v3, v4 = s[5], s[6], s[7], s[8], s[9]
+    ia, ib, m22 = c[ARM], c[ARM + 1], c[ARM + 2]
+    c2 = math.cos(q1)
+    s2 = math.sin(q1)
+    m11 = ia + 2.0 * ib * c2
+    m12 = m22 + ib * c2
+    hh = ib * s2
+    r1 = ts0 + e[0] + hh * (2.0 * v0 * v1 + v1 * v1)
+    r2 = ts1 + e[1] - hh * v0 * v0
+    det = m11 * m22 - m12 * m12
+    v0n = v0 + h * (m22 * r1 - m12 * r2) / det
+    v1 = v1 + h * (m11 * r2 - m12 * r1) / det
+    v0 = v0n
+    v2 += h * (ts2 - c[ARM + 3] + e[2]) / c[ARM + 4]
+    v3 += h * (ts3 + e[3]) / c[ARM + 5]
+    v4 += h * (ts4 - c[ARM + 7] * math.sin(q4) + e[4]) / c[ARM + 6]
+    s[0] = q0 + h * v0
+    s[1] = q1 + h * v1
+    s[2] = q2 + h * v2
+    s[3] = q3 + h * v3
+    s[4] = q4 + h * v4
+    s[5] = v0
+    s[6] = v1
+    s[7] = v2
+    s[8] = v3
+    s[9] = v4
+
+
+def _compile() -> tuple[Any, str]:
+    if os.environ.get("ROBODOC_EMU_KERNEL", "python").lower() != "numba":
+        return joint_step, "python"
+    try:
+        import numba
+    except ImportError:
+        warnings.warn("ROBODOC_EMU_KERNEL=numba but numba is not installed: the plain "
+                      "joint step runs (pip install '.[fast]')", stacklevel=2)
+        return joint_step, "python"
+    # No fast-math: the compiled step must give the plain step's bits.  cache=True keeps the
+    # machine code beside this file (or in numba's user cache) across runs.
+    return numba.njit(cache=True, nogil=True)(joint_step), "numba"
+
+
+step, KERNEL = _compile()
+
+
+def vector(n: int) -> Any:
+    """A zeroed vector of n floats of the kind `step` takes: a float64 array for the compiled
+    kernel, a list for the plain one (plain Python on numpy scalars would be slower still)."""
+    if KERNEL == "numba":
+        import numpy as np
+
+        return np.zeros(n)
+    return [0.0] * n

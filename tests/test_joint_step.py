@@ -1,0 +1,111 @@
+"""The compiled joint step against the plain one, and the plain one against the equations.
+
+`plant.joint_step.step` is numba's compilation of `joint_step.joint_step` when numba is
+installed: the two must give the same bits on states the scenarios never reach (random
+positions beyond the hard stops, sticking and slipping motors, tool loads).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from plant import PlantConfig, joint_step
+from plant.config import PITCH, Z
+
+
+def _consts(cfg: PlantConfig) -> list[float]:
+    """The constants row the Plant builds, rebuilt here from the configuration."""
+    from plant import Plant
+
+    p = Plant(cfg, np.random.default_rng(0))
+    return [float(x) for x in p._c]  # noqa: SLF001 - the layout under test
+
+
+def _random_case(rng: np.random.Generator, cfg: PlantConfig):
+    js = cfg.joints[:5]
+    q = [rng.uniform(j.lower_limit - 0.05, j.upper_limit + 0.05) for j in js]
+    v = rng.normal(0.0, 0.5, 5).tolist()
+    xm = [qi + rng.normal(0.0, 1e-3) for qi in q]
+    vm = rng.normal(0.0, 0.5, 5).tolist()
+    u = rng.normal(0.0, 50.0, 5).tolist() + rng.uniform(0.0, 80.0, 5).tolist()
+    e = tuple(rng.normal(0.0, 20.0, 5).tolist()) if rng.random() < 0.5 else (0.0,) * 5
+    h = float(rng.uniform(1e-6, cfg.max_step_s))
+    return q + v + xm + vm, u, e, h
+
+
+def test_plain_step_follows_the_equations() -> None:
+    """One step, computed here from the textbook form: joint spring torque, implicit viscous
+    motor update with the Coulomb stick, then M(q) qdd = tau + e - C(q, qd) for theta1/2."""
+    cfg = PlantConfig()
+    c = _consts(cfg)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        s, u, e, h = _random_case(rng, cfg)
+        got = list(s)
+        joint_step.joint_step(got, u, e, c, h)
+        tau = []
+        for i, j in enumerate(cfg.joints[:5]):
+            k, d = j.stiffness, j.damping
+            t = k * (s[10 + i] - s[i]) + d * (s[15 + i] - s[5 + i])
+            a = h / j.reflected_motor_inertia
+            vp = s[15 + i] + a * (u[i] - t)
+            slip = max(0.0, abs(vp) - a * u[5 + i])
+            vm = math.copysign(slip, vp) / (1.0 + a * j.viscous_friction) if slip else 0.0
+            assert got[15 + i] == pytest.approx(vm, rel=1e-12, abs=1e-15)
+            assert got[10 + i] == pytest.approx(s[10 + i] + h * vm, rel=1e-12, abs=1e-15)
+            lo, hi = j.lower_limit, j.upper_limit
+            ks, cs = (j.stop_stiffness or k), 5.0 * d
+            if s[i] < lo:
+                t += ks * (lo - s[i]) - cs * s[5 + i]
+            elif s[i] > hi:
+                t += ks * (hi - s[i]) - cs * s[5 + i]
+            tau.append(t)
+        ia, ib, idd = c[joint_step.ARM:joint_step.ARM + 3]
+        m = np.array([[ia + 2 * ib * math.cos(s[1]), idd + ib * math.cos(s[1])],
+                      [idd + ib * math.cos(s[1]), idd]])
+        hh = ib * math.sin(s[1])
+        rhs = np.array([tau[0] + e[0] + hh * (2 * s[5] * s[6] + s[6] ** 2),
+                        tau[1] + e[1] - hh * s[5] ** 2])
+        acc = np.linalg.solve(m, rhs)
+        assert got[5] == pytest.approx(s[5] + h * acc[0], rel=1e-9, abs=1e-12)
+        assert got[6] == pytest.approx(s[6] + h * acc[1], rel=1e-9, abs=1e-12)
+        links = cfg.links
+        w_z = cfg.gravity_load
+        assert got[7] == pytest.approx(
+            s[7] + h * (tau[2] - w_z + e[2]) / cfg.joints[Z].output_inertia, rel=1e-12)
+        w_p = links.pitch_gravity_moment_kgm * cfg.gravity_mps2
+        assert got[9] == pytest.approx(
+            s[9] + h * (tau[4] - w_p * math.sin(s[4]) + e[4]) / cfg.joints[PITCH].output_inertia,
+            rel=1e-12)
+        for i in range(5):  # symplectic: positions move with the new velocities
+            assert got[i] == pytest.approx(s[i] + h * got[5 + i], rel=1e-12, abs=1e-15)
+
+
+def test_compiled_step_gives_the_plain_steps_bits() -> None:
+    """numba's compilation of the same source, on float64 arrays, against the plain Python on
+    lists: identical bits, step after step, including hard stops and sticking motors."""
+    numba = pytest.importorskip("numba")
+    compiled = numba.njit(joint_step.joint_step)  # not the module's choice: always compiled
+    cfg = PlantConfig()
+    c = _consts(cfg)
+    ca = np.array(c)
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        s, u, e, h = _random_case(rng, cfg)
+        plain, arr = list(s), np.array(s)
+        ua = np.array(u)
+        for _ in range(20):
+            joint_step.joint_step(plain, u, e, c, h)
+            compiled(arr, ua, e, ca, h)
+        assert arr.tolist() == plain
+
+
+def test_kernel_choice_is_reported() -> None:
+    """KERNEL names the step in use, and `vector` gives the kind that step takes."""
+    assert joint_step.KERNEL in {"numba", "python"}
+    v = joint_step.vector(3)
+    assert isinstance(v, list if joint_step.KERNEL == "python" else np.ndarray)
+    assert list(v) == [0.0, 0.0, 0.0]
