@@ -49,6 +49,7 @@ _.channel_info; _._recv_internal  # python-can BusABC protocol
 achieved_factor; lateness_p50_us; lateness_p99_us; lateness_max_us  # report fields (JSON)
 _.RESPONSE_TIMEOUT  # canopen's SdoClient setting, set by a test
 lever0_m; lever1_m; lever_tool_m  # plant.free_space.FreeCube fields, read by tuple unpacking
+viscous; stop_damping  # plant.plant.JointConst fields, flattened into joint_step's constants row
 lateral_n; registration  # firmware.memory records: what the verbs report and keep for later verbs
 MODULES  # firmware.verbtable: importing the verb modules registers them; the tuple names them
 repaired_bytes  # campaign run report field (printed, JSON)
