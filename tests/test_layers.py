@@ -20,7 +20,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ALLOWED = {
-    "plant": {"numpy", "scipy", "plant"},
+    "plant": {"numpy", "scipy", "numba", "plant"},
     "firmware": {"numpy", "firmware"},
     "emulator": {"simpy", "can", "numpy", "plant", "firmware", "emulator"},
 }
