@@ -10,3 +10,8 @@ settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True
 settings.register_profile("long", max_examples=2000, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """End-to-end (`slow`) tests first, so that `-n 2` does not end on one long test alone."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
