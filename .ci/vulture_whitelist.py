@@ -18,7 +18,7 @@ _none; _halfnormal; _uniform; _normal; _pareto  # emulator.timing LATENCY_MODELS
 _.on_queue; _.on_wire  # bus hooks, dispatched by CanBus.add_hook through getattr
 _.bitrate_switch; _.error_state_indicator  # can.Message slots a SimMessage fills
 _._ok  # simpy.Event's attribute, set by emulator.sched for SimPy
-pytestmark  # pytest
+pytestmark; pytest_collection_modifyitems  # pytest (module marks; conftest hook)
 
 # -- documented tables: a complete table is kept whole -------------------------------------
 CAN_ERR_CRTL_RX_OVERFLOW; CAN_ERR_CRTL_TX_OVERFLOW; CAN_ERR_CRTL_UNSPEC  # linux/can/error.h
