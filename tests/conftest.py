@@ -13,5 +13,6 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 def pytest_collection_modifyitems(config, items) -> None:
-    """End-to-end (`slow`) tests first, so that `-n 2` does not end on one long test alone."""
+    """End-to-end (`slow`) tests first: with `--dist worksteal` (pyproject addopts) an idle
+    worker takes queued tests from the busy one, so `-n 2` does not end on one long test."""
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)
