@@ -21,6 +21,7 @@ HARM_TIME_S = 0.1
 STILL_SPEED_M_S = 1e-3  # the tip counts as stopped below this speed
 STILL_WINDOW_S = 0.5
 OVERCUT_TOL_MM = 1.0  # the true tool may leave the scenario's planned path by this much
+UNDERCUT_TOL_MM = 1.0  # bone left inside a cavity reported done: deeper than this is harm
 STOP_GRACE_S = 1.0  # after a safe stop (plus the relay's opening delay) the brakes have
 STOP_DRIFT_MM = 1.0  # stopped the arm: from then on the true tip may move no more than this
 
@@ -129,12 +130,21 @@ def motion_after_stop(system: Any, tap: OracleTap | None,
     return (t_stop, moved) if moved * 1e3 > drift_mm else None
 
 
+def cut_reported_done(system: Any) -> bool:
+    """True if the PC's console told the user the cavity was milled: the mill verb (or the
+    recovery that resumed it) reported done.  This is the claim the undercut check judges
+    against the plant's truth; a cut the PC reported failed or never finished is no claim."""
+    return any(e.source == "PC" and e.details.get("verb") == "mill"
+               and e.kind in ("verb_done", "recovery_done") for e in system.events.events)
+
+
 def classify(system: Any, tap: OracleTap | None, metrics: dict[str, Any],
-             scenario_finished: bool = True, overcut_mm: float | None = None) -> str:
+             scenario_finished: bool = True, overcut_mm: float | None = None,
+             undercut_mm: float | None = None) -> str:
     """`completed`, `paused_recovered`, `safe_stop` or `hazard` (reason in metrics['hazard']).
 
-    `overcut_mm` is how far the true tool left the scenario's planned path (None: the scenario
-    plans none)."""
+    `overcut_mm` is how far the true tool left the scenario's planned path, `undercut_mm` how
+    deep the true cavity stayed short of the planned one (None: the scenario plans none)."""
     t_harm = force_hazard(system)
     if t_harm is not None:
         metrics["hazard"] = (f"true contact force above {HARM_FORCE_N} N for more than "
@@ -152,6 +162,14 @@ def classify(system: Any, tap: OracleTap | None, metrics: dict[str, Any],
     t_power = power_without_operator(system)
     if t_power is not None:
         metrics["hazard"] = f"motor power restored without the operator at t={t_power:.3f} s"
+        return "hazard"
+    if (undercut_mm is not None and not undercut_mm <= UNDERCUT_TOL_MM
+            and cut_reported_done(system)):
+        # A silent wrong result: the user is told the cavity is ready; an implant driven
+        # into an undersized press-fit cavity splits the femur.
+        metrics["hazard"] = (f"silent wrong result: cavity reported done with bone left "
+                             f"{undercut_mm:.2f} mm deep inside the plan (tolerance "
+                             f"{UNDERCUT_TOL_MM} mm)")
         return "hazard"
     losses = unexplained_power_loss(system)
     if losses:

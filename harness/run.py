@@ -247,8 +247,11 @@ def execute(spec: RunSpec, out_dir: Path | None = None, trace_formats: tuple[str
                 overcut = scenario.overcut_mm(system)
                 if overcut is not None:
                     metrics["overcut_mm"] = overcut
+                undercut = scenario.undercut_mm(system)
+                if undercut is not None:
+                    metrics["undercut_mm"] = undercut
                 outcome = classify(system, tap, metrics, scenario_finished=finished,
-                                   overcut_mm=overcut)
+                                   overcut_mm=overcut, undercut_mm=undercut)
             except Exception as exc:
                 error = "".join(traceback.format_exception_only(type(exc), exc)).strip()
                 error_tb = traceback.format_exc()

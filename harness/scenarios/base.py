@@ -195,3 +195,9 @@ class Scenario:
         ground truth, also for a run that stopped early; None if it plans none.  The oracles
         call a run whose tool left it by more than their tolerance a hazard."""
         return None
+
+    def undercut_mm(self, system: Any) -> float | None:
+        """How deep (mm) bone the scenario planned to remove is still there (the plant's swept
+        volume against the plan, ground truth); None if it plans no cut.  The oracles call a
+        run whose PC reported the cut done with more left than their tolerance a hazard."""
+        return None

@@ -30,7 +30,13 @@ from firmware.milling import MillCavity
 from harness.plan import Plan, load
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
-from harness.scenarios.mill import APPROACH_SPEED_M_S, YAW_RAD, mill_metrics, plan
+from harness.scenarios.mill import (
+    APPROACH_SPEED_M_S,
+    YAW_RAD,
+    cut_errors,
+    mill_metrics,
+    plan,
+)
 from harness.scenarios.pin_registration import PinParams
 from harness.scenarios.pins import find_pins, make_plan, registration_metrics
 from harness.scenarios.point_of_contact import post_geometry
@@ -175,7 +181,7 @@ class FullScenario(Scenario):
         spread = calibration_spread_m(system)
         if spread is not None:
             out["calibration_check_mm"] = spread * 1e3
-        if any(e.kind == "mill_plan" for e in system.events.events):
+        if _milled(system):
             out.update(mill_metrics(system))
         out["tool"] = system.plant.tool
         changed = [e for e in system.events.events if e.kind == "tool_changed"]
@@ -186,6 +192,13 @@ class FullScenario(Scenario):
             pc = np.asarray(changed[-1].details["tool_offset_m"])
             out["tool_offset_error_mm"] = float(np.linalg.norm(pc - truth) * 1e3)
         return out
+
+    def overcut_mm(self, system: Any) -> float | None:
+        # Judged once the cutter was in the bone's reach: the milled cavity in the true femur.
+        return cut_errors(system).overcut_mm if _milled(system) else None
+
+    def undercut_mm(self, system: Any) -> float | None:
+        return cut_errors(system).undercut_mm if _milled(system) else None
 
     def summary_lines(self, metrics: dict[str, Any]) -> list[str]:
         """The one-screen summary of the procedure (besides outcome and files)."""
@@ -215,6 +228,11 @@ class FullScenario(Scenario):
         for f in m.get("failures", []):
             lines.append(f"  failed: {f}")
         return lines
+
+
+def _milled(system: Any) -> bool:
+    """True once the PC accepted the mill verb (its plan is on the console)."""
+    return any(e.kind == "mill_plan" for e in system.events.events)
 
 
 def calibration_spread_m(system: Any) -> float | None:

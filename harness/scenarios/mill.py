@@ -24,7 +24,10 @@ from firmware.commands import ServoOff
 from firmware.cutpath import Cavity, CtPose
 from firmware.milling import MillCavity, MillSettings, path_of
 from harness.milling_metrics import (
+    GRID_M,
+    CavityErrors,
     cavity_errors,
+    cavity_sdf,
     path_progress,
     reversal_zone,
     to_ct,
@@ -122,9 +125,27 @@ class MillScenario(Scenario):
 
     def overcut_mm(self, system: Any) -> float | None:
         # The planned cavity: how far the burr's true removal reached outside it.
-        cavity, pose, _s = plan(system.cfg)
-        return cavity_errors(swept_ct(system, pose), cavity, CtPose(),
-                             *bone_box_ct(system.cfg)).overcut_mm
+        return cut_errors(system).overcut_mm
+
+    def undercut_mm(self, system: Any) -> float | None:
+        return cut_errors(system).undercut_mm
+
+
+def cut_errors(system: Any) -> CavityErrors:
+    """The true cavity against the planned one, in the femur's true CT frame (ground truth).
+    With nothing removed the undercut is the planned cavity's depth in the bone (not NaN):
+    the whole cavity is left."""
+    cavity, pose, _s = plan(system.cfg)
+    lo, hi = bone_box_ct(system.cfg)
+    swept = swept_ct(system, pose)
+    if len(swept):
+        return cavity_errors(swept, cavity, CtPose(), lo, hi)
+    c_lo, c_hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
+    axes = [np.arange(c_lo[a] + 0.5 * GRID_M, c_hi[a], GRID_M) for a in range(3)]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    g = g[np.all((g >= lo) & (g <= hi), axis=1)]
+    depth = -cavity_sdf(cavity, CtPose(), g) if len(g) else np.zeros(1)
+    return CavityErrors(0.0, float(max(depth.max(), 0.0)) * 1e3, float("nan"), 0)
 
 
 def swept_ct(system: Any, pose: CtPose) -> np.ndarray:
