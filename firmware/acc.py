@@ -12,6 +12,8 @@ time) the set-point S_k+1 it wants the axis to reach at SYNC_k+1.  The ACC inter
 linearly from wherever its reference is when S_k+1 arrives to S_k+1 at t(SYNC_k) + T_pc, where
 T_pc is the SYNC period measured on the ACC's own clock.  If the next set-point is late (PC
 jitter, lost frame) the reference keeps its slope for at most `extrapolate_max_ns`, then holds.
+A set-point arriving half a period or more after the last SYNC (very late, or its SYNC is
+late) is reached one period after its arrival.
 Velocity feed-forward is the segment slope; acceleration feed-forward is the change of slope
 between consecutive segments divided by T_pc.
 
@@ -443,10 +445,14 @@ class AccFirmware:
                 continue
             p_now, v_old = self._ref(c, now)
             t_end = t_sync + round(period)
+            if now - t_sync >= 0.5 * period:
+                # Late in the SYNC cycle: either the set-point is very late or its SYNC is
+                # (a delayed SYNC comes after the set-point for the SYNC after it).  Both
+                # ways, reach it one period after it came: reaching it by the next SYNC
+                # demanded a slope several times too steep, whose overshoot alternated in
+                # sign from SYNC to SYNC and grew (docs/firmware.md "Set-point timing").
+                t_end = now + round(period)
             remaining = t_end - now
-            if remaining < period * 0.25:  # very late set-point: do not demand a huge slope
-                remaining = round(period * 0.25)
-                t_end = now + remaining
             v_new = (target - p_now) / (remaining * 1e-9)
             c.a_ff = (v_new - v_old) / (period * 1e-9) if self.cfg.accel_feedforward else 0.0
             c.p0, c.t0, c.v, c.t_end = p_now, now, v_new, t_end
