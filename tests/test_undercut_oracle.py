@@ -1,4 +1,5 @@
-"""The undercut oracle: a cavity the PC reports done must be cut (plant truth vs the plan)."""
+"""The undercut oracle (a cavity the PC reports done must be cut: plant truth vs the plan)
+and the milling faults the firmware now survives."""
 
 from __future__ import annotations
 
@@ -44,3 +45,18 @@ def test_a_tool_broken_before_the_cut_is_a_hazard_not_completed():
     # The grid samples the cavity at 0.2 mm: its deepest sample is within 0.2 mm of the centre.
     assert r.metrics["undercut_mm"] == pytest.approx(expect_mm, abs=0.2)
     assert any(e["kind"] == "verb_done" and e.get("verb") == "mill" for e in r.events)
+
+
+@pytest.mark.slow
+def test_a_sync_5_ms_late_while_milling_leaves_the_cut_as_fault_free():
+    """Every SYNC 5 ms late from 2.5 s into the mill verb on (it then comes after the
+    set-point meant for the SYNC after it): the true force stays within MaxForce and the
+    cavity is cut as planned (plant truth).  Before the ACC's fix its servo went unstable
+    and drove the burr into the bone above 100 N (a hazard)."""
+    r = execute(RunSpec("mill", seed=0, overrides=SHORT,
+                        faults=("can.delay:can_id=0x080,delay_us=5000@phase=mill+2.5",)))
+    assert r.error is None
+    m = r.metrics
+    assert r.outcome == "completed", m.get("hazard")
+    assert m["peak_force_n"] <= m["max_force_n"]
+    assert m["overcut_mm"] < 0.5 and m["undercut_mm"] < UNDERCUT_TOL_MM
