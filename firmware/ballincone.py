@@ -28,7 +28,7 @@ import numpy as np
 
 from firmware import commands as cmd
 from firmware import kinematics as kin
-from firmware.cylinder import ChildRunner
+from firmware.composite import CompositeVerb
 from firmware.memory import PinResult
 from firmware.registration import predicted_tre, register_points
 from firmware.tactile import GuardedMotion
@@ -44,7 +44,7 @@ def frame_with_z(z: np.ndarray) -> np.ndarray:
 
 
 @register("ball_in_cone")
-class BallInConeVerb(Verb):
+class BallInConeVerb(CompositeVerb):
     states = ("servo",)
     needs_servo = True
 
@@ -63,7 +63,6 @@ class BallInConeVerb(Verb):
             return False
         self.n = n / np.linalg.norm(n)
         self.rc = frame_with_z(-self.n)
-        self.child = ChildRunner()
         self.phase = "approach"
         self.seat_tip = None
         self.seat_f: list[float] = []
@@ -99,10 +98,7 @@ class BallInConeVerb(Verb):
                          force_n=(fx, fy, c.force_n, 0.0, 0.0, 0.0),
                          gains=(*gains, 0.0, 0.0, 0.0), deadband=(*band, 0.0, 0.0, 0.0),
                          v_max_m_s=0.002, duration_s=duration, settle_s=0.0)
-        if not self.child.begin(ctx, fc):
-            self.reason = self.child.error
-            return False
-        return True
+        return self.begin_child(ctx, fc)
 
     def step(self, ctx: VerbContext) -> bool:
         c = self.command
@@ -186,11 +182,11 @@ class BallInConeVerb(Verb):
 
     def abort(self, ctx: VerbContext) -> None:
         GuardedMotion.finish(ctx)
-        self.child.abort(ctx)
+        super().abort(ctx)
 
 
 @register("confirm_seat")
-class ConfirmSeatVerb(Verb):
+class ConfirmSeatVerb(CompositeVerb):
     states = ("servo",)
     needs_servo = True
 
@@ -201,7 +197,6 @@ class ConfirmSeatVerb(Verb):
             return False
         ctx.memory.pending_seat = None
         self.n, self.suspect, self.lateral = np.asarray(seat[0]), seat[1], seat[2]
-        self.child = ChildRunner()
         c: cmd.ConfirmSeat = self.command
         if c.accept:
             first = cmd.PointOfContact(tuple(float(v) for v in -self.n), in_contact=True,
@@ -213,10 +208,7 @@ class ConfirmSeatVerb(Verb):
             p = np.array([x, y, z]) + self.n * c.retract_m
             first = cmd.MoveLinear((float(p[0]), float(p[1]), float(p[2]), yaw, pitch), 0.005)
         self.n0 = len(ctx.memory.contacts)
-        if not self.child.begin(ctx, first):
-            self.reason = self.child.error
-            return False
-        return True
+        return self.begin_child(ctx, first)
 
     def step(self, ctx: VerbContext) -> bool:
         r = self.child.step(ctx)
@@ -232,9 +224,6 @@ class ConfirmSeatVerb(Verb):
             ctx.hal.report("pin_found", index=len(ctx.memory.pins) - 1,
                            centre_m=list(pin.centre_m), suspect=pin.suspect)
         return True
-
-    def abort(self, ctx: VerbContext) -> None:
-        self.child.abort(ctx)
 
 
 @register("register")

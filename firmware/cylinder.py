@@ -16,47 +16,14 @@ import numpy as np
 
 from firmware import commands as cmd
 from firmware import kinematics as kin
+from firmware.composite import CompositeVerb
 from firmware.geometry import circle_centre, plane
 from firmware.memory import CentreResult
-from firmware.verbs import VERBS, Verb, VerbContext, register
-
-
-class ChildRunner:
-    """Runs commands through their verbs in order inside a parent verb's ticks."""
-
-    def __init__(self) -> None:
-        self.verb: Verb | None = None
-        self.last: Verb | None = None  # the child that finished last (its results)
-        self.error = ""
-
-    def begin(self, ctx: VerbContext, c: cmd.Command) -> bool:
-        v = VERBS[c.verb](c)
-        if not v.start(ctx):
-            self.error = f"{c.verb}: {v.reason}"
-            return False
-        self.verb = v
-        return True
-
-    def step(self, ctx: VerbContext) -> bool | None:
-        """True when the child finished its job, False while running, None if it failed."""
-        v = self.verb
-        if not v.step(ctx):
-            return False
-        self.verb = None
-        self.last = v
-        if not v.ok:
-            self.error = f"{v.name}: {v.reason}"
-            return None
-        return True
-
-    def abort(self, ctx: VerbContext) -> None:
-        if self.verb is not None:
-            self.verb.abort(ctx)
-            self.verb = None
+from firmware.verbs import VerbContext, register
 
 
 @register("cylinder_centre")
-class CylinderCentreVerb(Verb):
+class CylinderCentreVerb(CompositeVerb):
     states = ("servo",)
     needs_servo = True
 
@@ -65,7 +32,6 @@ class CylinderCentreVerb(Verb):
         if c.radius_m <= 0.0 or not 0.0 <= c.top_fraction < 1.0 or c.depth_m <= 0.0:
             self.reason = "radius_m > 0, 0 <= top_fraction < 1, depth_m > 0"
             return False
-        self.child = ChildRunner()
         self.n0 = len(ctx.memory.contacts)
         self.plan = self._top_plan()
         self.edge_planned = False
@@ -116,10 +82,7 @@ class CylinderCentreVerb(Verb):
             self.plan = self._edge_plan(ctx)
         if not self.plan:
             return False
-        if not self.child.begin(ctx, self.plan.pop(0)):
-            self.reason = self.child.error
-            return False
-        return True
+        return self.begin_child(ctx, self.plan.pop(0))
 
     def step(self, ctx: VerbContext) -> bool:
         r = self.child.step(ctx)
@@ -150,6 +113,3 @@ class CylinderCentreVerb(Verb):
                        radius_m=round(radius, 7), yaw_rad=round(pose[3], 6),
                        pitch_rad=round(pose[4], 6))
         return True
-
-    def abort(self, ctx: VerbContext) -> None:
-        self.child.abort(ctx)

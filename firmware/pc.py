@@ -29,7 +29,7 @@ from firmware.commands import Command
 from firmware.forcemodel import ZERO6, ForceConfig, ForceModel
 from firmware.memory import PcMemory
 from firmware.objdict import pc_dictionary
-from firmware.pc_force import PcForceInput
+from firmware.pc_force import PcForceInput, force_word
 from firmware.recovery import Recovery, RecoveryConfig
 from firmware.verbs import VERBS, Verb
 
@@ -249,7 +249,7 @@ class PcFirmware(PcForceInput):
         self.nmt.enter(cm.STATE_OPERATIONAL)
         self.state = "idle"
         self.hal.dpm_write(dm.PC_PAUSE_THRESHOLD, [
-            round(self.cfg.pause_threshold_n / dm.FORCE_SCALE_N), 0, self._pc_control, 0])
+            force_word(self.cfg.pause_threshold_n), 0, self._pc_control, 0])
 
     def _poll_pendant(self) -> None:
         for _ in range(self.cfg.max_commands_per_tick):

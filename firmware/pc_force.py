@@ -24,7 +24,7 @@ from firmware.forcemodel import ForceModel, to_base
 _READ_LEN = dm.SP_HEARTBEAT + 1  # force block, trailing seq, SP status, stop threshold, hb
 
 
-def _force_word(force_n: float) -> int:
+def force_word(force_n: float) -> int:
     """A force threshold as the DPM's unsigned 16-bit word (FORCE_SCALE_N per count)."""
     return max(0, min(0xFFFF, round(force_n / dm.FORCE_SCALE_N)))
 
@@ -58,7 +58,7 @@ class PcForceInput:
     _pause_reported: bool
 
     def set_pause_threshold(self, force_n: float, check: bool) -> None:
-        raw = _force_word(force_n)
+        raw = force_word(force_n)
         self.pause_threshold_n = force_n
         self.hal.dpm_write(dm.PC_PAUSE_THRESHOLD, [raw])
         if check:
@@ -70,7 +70,7 @@ class PcForceInput:
     def set_guard_threshold(self, force_n: float) -> None:
         """Arm (force_n > 0) or disarm (0) the SP's guarded-move flag, SP_STATUS bit 4: the
         SP sets it while the magnitude of its (uncompensated) force exceeds force_n."""
-        raw = _force_word(force_n)
+        raw = force_word(force_n)
         self.hal.dpm_write(dm.PC_GUARD_THRESHOLD, [raw])
         if raw:
             self._pc_control |= dm.CONTROL_GUARD_ENABLE
