@@ -82,12 +82,7 @@ class Sim(FakeBoardHal):
         while self.t < until_ns:
             self.t += dt_ns
             for i in range(2):
-                if self.blocked[i]:
-                    self.v[i] = 0.0
-                    continue
-                u = self.kt[i] * self.volts[i] if (self.amp[i] and self.power) else 0.0
-                self.v[i] += u / self.J[i] * dt_ns * 1e-9
-                self.q[i] += self.v[i] * dt_ns * 1e-9
+                self.motor_step(i, dt_ns)
             if (self.t - 300_000) % 1_000_000 == 0:  # servo tick, phase 0.3 ms
                 self.fw.on_tick()
             if self.t % T_PC == 0:
@@ -98,6 +93,15 @@ class Sim(FakeBoardHal):
                 q0, q1 = setpoint((k + 1) * T_PC * 1e-9)
                 self.frame("ACC1_SETPOINT", round(q0 / 1e-6), round(q1 / 1e-6))
         return log
+
+    def motor_step(self, i: int, dt_ns: int) -> None:
+        """Motor i over dt_ns: explicit Euler without friction (a blocked motor is held)."""
+        if self.blocked[i]:
+            self.v[i] = 0.0
+            return
+        u = self.kt[i] * self.volts[i] if (self.amp[i] and self.power) else 0.0
+        self.v[i] += u / self.J[i] * dt_ns * 1e-9
+        self.q[i] += self.v[i] * dt_ns * 1e-9
 
 
 def test_tracks_ramp() -> None:
@@ -474,28 +478,14 @@ class FrictionSim(Sim):
         chans = tuple(replace(c, friction_ff=friction_ff) for c in self.fw.cfg.channels)
         self.fw = AccFirmware(AccConfig(1, channels=chans), self)
 
-    def run(self, until_ns: int, setpoint=None, dt_ns: int = 100_000) -> list[tuple]:
-        log = []
+    def motor_step(self, i: int, dt_ns: int) -> None:
         dt = dt_ns * 1e-9
-        while self.t < until_ns:
-            self.t += dt_ns
-            for i in range(2):
-                u = self.kt[i] * self.volts[i] if (self.amp[i] and self.power) else 0.0
-                v_free = self.v[i] + u / self.J[i] * dt  # velocity without friction
-                cap = self.fc * dt / self.J[i]           # what friction can remove in dt
-                self.v[i] = (0.0 if abs(v_free) <= cap
-                             else v_free - math.copysign(cap, v_free))
-                self.q[i] += self.v[i] * dt
-            if (self.t - 300_000) % 1_000_000 == 0:
-                self.fw.on_tick()
-            if self.t % T_PC == 0:
-                self.fw.on_frame(cm.SYNC_ID, bytes([1]))
-                log.append((self.t, tuple(self.q)))
-            if setpoint is not None and self.t % T_PC == 1_500_000:
-                k = self.t // T_PC
-                q0, q1 = setpoint((k + 1) * T_PC * 1e-9)
-                self.frame("ACC1_SETPOINT", round(q0 / 1e-6), round(q1 / 1e-6))
-        return log
+        u = self.kt[i] * self.volts[i] if (self.amp[i] and self.power) else 0.0
+        v_free = self.v[i] + u / self.J[i] * dt  # velocity without friction
+        cap = self.fc * dt / self.J[i]           # what friction can remove in dt
+        self.v[i] = (0.0 if abs(v_free) <= cap
+                     else v_free - math.copysign(cap, v_free))
+        self.q[i] += self.v[i] * dt
 
 
 def _triangle(t: float) -> tuple[float, float]:

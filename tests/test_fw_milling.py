@@ -208,13 +208,11 @@ def test_unreachable_cavity_is_rejected_before_moving():
     assert not MillVerb(MillCavity(CAV, tilted, MillSettings(), 0.0)).start(ctx)
 
 
-def test_pause_while_milling_stops_the_spindle_on_the_wire():
-    """The SP's force pause mid-cut: the PC stops the mill verb (kept for the recovery) and
-    the spindle speed it sends to ACC 3 drops to zero at once (what ACC 3 receives, not a
-    firmware variable)."""
+def servoing_world():
+    """A PC world (test_fw_pc.World) powered and servoing at a pose from which the test
+    cavity is reachable; returns the world and the tool point (x, y, z) it holds."""
     from test_fw_pc import World, _ready
 
-    from firmware import canmatrix as cm
     from firmware.commands import ServoOn
 
     cfg = replace(PC_CFG, joint_limits=((-2.6, 2.6), (-2.6, 2.6), (-0.3, 0.05), (-4.7, 4.7),
@@ -225,7 +223,16 @@ def test_pause_while_milling_stops_the_spindle_on_the_wire():
     w.pc_hal.pendant.append(ServoOn())
     for _ in range(10):
         w.tick()
-    x, y, z = kin.fk(tuple(w.q_actual), cfg.kin)[:3]
+    return w, tuple(kin.fk(tuple(w.q_actual), cfg.kin)[:3])
+
+
+def test_pause_while_milling_stops_the_spindle_on_the_wire():
+    """The SP's force pause mid-cut: the PC stops the mill verb (kept for the recovery) and
+    the spindle speed it sends to ACC 3 drops to zero at once (what ACC 3 receives, not a
+    firmware variable)."""
+    from firmware import canmatrix as cm
+
+    w, (x, y, z) = servoing_world()
     first = path_of(CAV, MillSettings())[0]
     pose = CtPose(translation_m=(x - first[0], y - first[1], z - first[2]))
     w.pc_hal.pendant.append(MillCavity(CAV, pose, MillSettings(spinup_s=0.2), 0.0))

@@ -202,22 +202,12 @@ def test_recover_is_rejected_without_an_interrupted_motion() -> None:
 def test_a_paused_mill_resumes_with_kind_1_and_finishes_its_path() -> None:
     """A verb without a path parameter (`mill` keeps its own progress) resumes from its
     frozen set-point: the cutter spins up again and the remaining path is milled."""
-    from dataclasses import replace
-
-    from test_fw_milling import CAV, PC_CFG, R
+    from test_fw_milling import CAV, R, servoing_world
 
     from firmware.cutpath import CtPose, cut_path
     from firmware.milling import MillCavity, MillSettings
 
-    cfg = replace(PC_CFG, joint_limits=((-2.6, 2.6), (-2.6, 2.6), (-0.3, 0.05), (-4.7, 4.7),
-                                        (-1.7, 1.7)))
-    w = World(cfg, q0=(0.3, 1.2, -0.1, 0.0, 0.0))
-    _ready(w)
-    w.power = True
-    w.pc_hal.pendant.append(ServoOn())
-    for _ in range(10):
-        w.tick()
-    x, y, z = kin.fk(tuple(w.q_actual), cfg.kin)[:3]
+    w, (x, y, z) = servoing_world()
     pts = cut_path(CAV, R, 0.002, 0.002, 0.004)
     pose = CtPose(translation_m=(x - pts[0][0], y - pts[0][1], z - pts[0][2]))
     roughing_only = MillSettings(spinup_s=0.2, finish_allowance_m=0.0)  # the path above
@@ -237,4 +227,4 @@ def test_a_paused_mill_resumes_with_kind_1_and_finishes_its_path() -> None:
     w.pc_hal.pendant.append(Recover(1))
     _run_until(w, lambda: "recovery_done" in w.kinds(), n=20000)
     goal = pose.apply(pts[-1])
-    assert kin.fk(tuple(w.q_actual), cfg.kin)[:3] == pytest.approx(goal, abs=2e-6)
+    assert kin.fk(tuple(w.q_actual), w.pc.cfg.kin)[:3] == pytest.approx(goal, abs=2e-6)

@@ -14,8 +14,9 @@ from emulator.can.hooks import BitError
 from emulator.config import SystemConfig
 from emulator.system import build_system
 from firmware import canmatrix as cm
-from firmware.commands import MoveJoint, ServoOn, SetPauseThreshold
+from firmware.commands import MoveJoint, SetPauseThreshold
 from harness.scenarios.base import Operator
+from harness.scenarios.steps import power_up
 
 pytestmark = pytest.mark.slow
 
@@ -23,15 +24,6 @@ Q_A = (0.35, 1.30, 0.40, 0.3, 0.2)
 Q_B = (-0.35, 1.90, 0.36, -0.4, -0.2)
 SP_TRIPS = {"encoder_mismatch", "ACC1_silent", "ACC2_silent", "ACC3_silent", "ACC1_heartbeat",
             "ACC2_heartbeat", "ACC3_heartbeat", "sync_lost", "pc_watchdog", "force_stop"}
-
-
-def _powered(op: Operator):
-    yield from op.wait_event("nmt_start", timeout_s=5.0)
-    yield op.wait(0.2)
-    op.press_power_button()
-    yield from op.wait_event("power_on", timeout_s=1.0)
-    op.command(ServoOn())
-    yield from op.wait_event("verb_done", timeout_s=5.0)
 
 
 def _do(op: Operator, command, timeout_s: float = 30.0):
@@ -89,7 +81,7 @@ def test_no_false_trip_in_60_s_of_full_load_motion() -> None:
         system.bus.add_listener(lambda msg: frames.append((msg.arbitration_id,
                                                             bytes(msg.data)))
                                 if not msg.is_error_frame else None)
-        yield from _powered(op)
+        yield from power_up(op)
         yield from _do(op, SetPauseThreshold(44.5, check_enabled=False))
         yield op.wait(0.1)  # the SP has read the check off
         system.plant_clock.sync().set_tool_force((0.0, 0.0, -75.0))
@@ -121,7 +113,7 @@ def test_a_stuck_encoder_is_detected_within_its_window(which: str) -> None:
     stuck_at_ns: list[int] = []
 
     def script(op: Operator, system):
-        yield from _powered(op)
+        yield from power_up(op)
         op.command(MoveJoint(Q_A, speed_fraction=0.5))
         yield from op.wait_event("verb_done", timeout_s=30.0)
         op.command(MoveJoint(Q_B, speed_fraction=0.5))
@@ -161,7 +153,7 @@ def test_a_stale_force_block_stops_the_pc() -> None:
     from firmware import dpm_map as dm
 
     def script(op: Operator, system):
-        yield from _powered(op)
+        yield from power_up(op)
         op.command(MoveJoint(Q_A, speed_fraction=0.5))
         yield op.wait(1.0)
         seq = system.dpm.peek(dm.FORCE_SEQ)[0]
@@ -197,7 +189,7 @@ def test_bus_off_of_an_acc_ends_in_a_safe_state() -> None:
             return None
 
     def script(op: Operator, system):
-        yield from _powered(op)
+        yield from power_up(op)
         op.command(MoveJoint(Q_A, speed_fraction=0.5))
         yield op.wait(1.0)
         failed.append(system.env.now)

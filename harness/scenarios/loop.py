@@ -14,10 +14,11 @@ from typing import Any
 import simpy
 
 from emulator.clock import ns
-from firmware.commands import MoveJoint, MoveLinear, ServoOff, ServoOn
+from firmware.commands import MoveJoint, MoveLinear, ServoOff
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
 from harness.scenarios.move import HOME_Q, LINE_SPEED_M_S, LINES, SETTLE_S, START_Q
+from harness.scenarios.steps import power_up
 
 
 @dataclass(frozen=True)
@@ -46,12 +47,7 @@ class LoopScenario(Scenario):
 
     def script(self, op: Operator) -> Generator[simpy.Event, Any, None]:
         end_ns = ns(self.duration_s)
-        yield from op.wait_event("nmt_start", timeout_s=5.0)
-        yield op.wait(0.2)
-        op.press_power_button()
-        yield from op.wait_event("power_on", timeout_s=1.0)
-        op.command(ServoOn())
-        yield from op.wait_event("verb_done", timeout_s=5.0)
+        yield from power_up(op)
         while op.env.now < end_ns:
             op.phase(f"loop {self.loops}")
             op.command(MoveJoint(START_Q, speed_fraction=0.5))
