@@ -85,7 +85,7 @@ class Sim(FakeBoardHal):
                 self.motor_step(i, dt_ns)
             if (self.t - 300_000) % 1_000_000 == 0:  # servo tick, phase 0.3 ms
                 self.fw.on_tick()
-            if self.t % T_PC == 0:
+            if self.sync_due():
                 self.fw.on_frame(cm.SYNC_ID, bytes([1]))
                 log.append((self.t, tuple(self.q)))
             if setpoint is not None and self.t % T_PC == 1_500_000:
@@ -93,6 +93,10 @@ class Sim(FakeBoardHal):
                 q0, q1 = setpoint((k + 1) * T_PC * 1e-9)
                 self.frame("ACC1_SETPOINT", round(q0 / 1e-6), round(q1 / 1e-6))
         return log
+
+    def sync_due(self) -> bool:
+        """True when the PC's SYNC arrives now (on time: at every multiple of T_PC)."""
+        return self.t % T_PC == 0
 
     def motor_step(self, i: int, dt_ns: int) -> None:
         """Motor i over dt_ns: explicit Euler without friction (a blocked motor is held)."""
@@ -477,6 +481,10 @@ class FrictionSim(Sim):
         self.fc = fc
         chans = tuple(replace(c, friction_ff=friction_ff) for c in self.fw.cfg.channels)
         self.fw = AccFirmware(AccConfig(1, channels=chans), self)
+
+    def sync_due(self) -> bool:
+        """True when the PC's SYNC arrives now (on time: at every multiple of T_PC)."""
+        return self.t % T_PC == 0
 
     def motor_step(self, i: int, dt_ns: int) -> None:
         dt = dt_ns * 1e-9
