@@ -10,9 +10,7 @@ cutter is turned off, set-points freeze, and the automatic back-off starts:
     2. moves the tool point slowly along the measured force, i.e. opposite to the force the
        tool applies (the sensor reads the external load on the tool, in the flange frame:
        along it is away from what the tool pushes on), until the force is below
-       `release_fraction` of the pause threshold, at most `backoff_max_m`.  A force that
-       rises instead (by `IMPLAUSIBLE_RISE_FRACTION` of the threshold) is a sensor fault:
-       the back-off fails there and the pause stays.  The SP's stop
+       `release_fraction` of the pause threshold, at most `backoff_max_m`.  The SP's stop
        threshold stays armed: it is the SP's own and the PC cannot switch it off, so a
        back-off that raises the force instead trips the relay;
     3. re-enables the pause check and clears the pause flag (the SP sees the force below
@@ -47,11 +45,6 @@ from firmware.trajectory import plan_line
 from firmware.verbs import VERBS, Verb, VerbContext, register
 
 KINDS = (1, 2, 3)
-# Backing away from a contact unloads it: a force that rises by more than this fraction of the
-# pause threshold above its value when the back-off started moving is not a contact (a drifting
-# or offset force sensor, whose "load" also sent the back-off the wrong way): the back-off
-# stops there and fails, the pause flag stays set, and the PC refuses to resume.
-IMPLAUSIBLE_RISE_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -242,7 +235,6 @@ class BackOffVerb(Verb):
         self.dir = (d[0] / n, d[1] / n, d[2] / n)
         self.start_pose = kin.fk(ctx.q_cmd, ctx.cfg.kin)
         self.dist_m = 0.0
-        self.force_start_n = ctx.force_mag_n  # taken again when the move starts
         ctx.set_pause_threshold(self.threshold_n, False)
         return True
 
@@ -256,14 +248,7 @@ class BackOffVerb(Verb):
                     return self._end(ctx, "the SP did not confirm the pause check off")
                 return False
             self.phase = "move"
-            self.force_start_n = ctx.force_mag_n
         if self.phase == "move":
-            rise = ctx.force_mag_n - self.force_start_n
-            if rise > IMPLAUSIBLE_RISE_FRACTION * self.threshold_n:
-                ctx.hal.report("force_implausible", force_n=ctx.force_mag_n, rise_n=rise,
-                               distance_m=self.dist_m)
-                return self._end(ctx, f"force sensor implausible: the force rose {rise:.1f} N "
-                                      f"while backing away {self.dist_m * 1e3:.1f} mm")
             if ctx.force_mag_n < rc.release_fraction * self.threshold_n and ctx.stale_ticks == 0:
                 ctx.hal.report("backoff_done", distance_m=self.dist_m, force_n=ctx.force_mag_n)
                 return self._end(ctx, "")

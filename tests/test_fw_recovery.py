@@ -167,37 +167,25 @@ def test_clear_pause_is_refused_while_the_force_is_above_the_threshold() -> None
     assert not w.sp.pause
 
 
-def test_a_backoff_that_raises_the_force_stops_as_a_sensor_fault() -> None:
+def test_a_backoff_that_raises_the_force_is_caught_by_the_stop_threshold() -> None:
     """A wiring fault inverts the force channels (the magnitude, and so the pause, are
-    unchanged): the back-off drives into the wall with the pause check off.  Backing away from
-    a contact unloads it, so a force that rises instead is implausible: the back-off stops
-    within a few ticks of the rise passing a tenth of the pause threshold, long before the
-    SP's stop threshold, the pause stays, and the operator cannot resume against it."""
-    from firmware.recovery import IMPLAUSIBLE_RISE_FRACTION
-
+    unchanged): the back-off drives into the wall with the pause check off; the SP's own
+    stop threshold drops the relay permit."""
     w, wall, _p0, goal = _setup()
     wall.flip = True
     w.pc_hal.pendant.append(MoveLinear(goal, 0.02))
     _run_until(w, lambda: w.pc.state == "paused")
     f_pause = np.linalg.norm(wall.force_base())
-    forces = []
-    _run_until(w, lambda: (forces.append(np.linalg.norm(wall.force_base())),
-                           "backoff_failed" in w.kinds())[-1], n=400)
-    for _ in range(20):  # the arm stays where the back-off stopped it
-        w.tick()
-        forces.append(np.linalg.norm(wall.force_base()))
-    assert "force_implausible" in w.kinds()
-    # The true force rose (the wrong way), by the limit plus at most two RT ticks of motion.
-    tick_rise = WALL_K_N_PER_M * w.pc.cfg.recovery.backoff_speed_m_s * w.pc.cfg.period_ns * 1e-9
-    limit = IMPLAUSIBLE_RISE_FRACTION * w.pc.cfg.pause_threshold_n
-    assert f_pause + 0.5 * limit < max(forces) <= f_pause + limit + 2 * tick_rise + 1.0
-    assert max(forces) < w.sp_cfg.stop_threshold_n
-    assert w.permit is not False and "force_stop" not in [k for k, _ in w.sp_hal.reports]
-    assert w.dpm.mem[dm.PC_CONTROL] & dm.CONTROL_PAUSE_CHECK  # the check is back on
-    assert w.pc.state == "paused"
-    w.pc_hal.pendant.append(Recover(1))
-    _run_until(w, lambda: "command_rejected" in w.kinds())
-    assert w.pc.state == "paused"
+    forces, checks = [], []
+    k = _run_until(w, lambda: (forces.append(np.linalg.norm(wall.force_base())),
+                               checks.append(w.dpm.mem[dm.PC_CONTROL] & dm.CONTROL_PAUSE_CHECK),
+                               w.permit is False)[-1], n=400)
+    # the back-off raised the force past the stop threshold (the SP sampled it there)
+    assert forces[-2] >= w.sp_cfg.stop_threshold_n > f_pause
+    assert "force_stop" in [kind for kind, _ in w.sp_hal.reports]
+    assert checks[-2] == 0  # the pause check was off while the force rose
+    assert w.dpm.mem[dm.PC_CONTROL] & dm.CONTROL_PAUSE_CHECK  # the aborted back-off re-armed it
+    assert k < 200
 
 
 def test_recover_is_rejected_without_an_interrupted_motion() -> None:
