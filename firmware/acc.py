@@ -247,6 +247,8 @@ class AccFirmware:
         self.pc_period_est_ns = float(self.cfg.pc_period_ns)
         self._fault_reset_prev = False
         self.nmt.reset()
+        # Only what `on_frame` consumes raises a receive interrupt (the controller's filter).
+        self.hal.can_accept(self.nmt.rx_ids | {cm.SYNC_ID, self._sp_id, self._ctl_id})
 
     def on_tick(self) -> None:
         """Servo interrupt.

@@ -209,6 +209,11 @@ class NmtSlave:
         self.sdo.pdo_image(can_id, data)
         return self.hal.can_send(can_id, data)
 
+    @property
+    def rx_ids(self) -> frozenset[int]:
+        """The identifiers `handle_frame` consumes: NMT commands and this node's SDO requests."""
+        return frozenset((cm.NMT_ID, self.sdo.rx_id))
+
     def handle_frame(self, can_id: int, data: bytes) -> bool:
         """Consume an NMT frame addressed to this node (or all) or an SDO request to it;
         True if it was one."""

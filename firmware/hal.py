@@ -27,6 +27,11 @@ class BoardHal(Protocol):
         """Queue a standard-id data frame in the CAN controller; False if the queue is full
         or the controller is bus-off."""
 
+    def can_accept(self, can_ids: frozenset[int]) -> None:
+        """Program the controller's acceptance filter: from now on only standard-id frames
+        with these identifiers raise a receive interrupt (the controller still acknowledges
+        and counts every frame on the bus, as a hardware filter does)."""
+
     def report(self, kind: str, **details: Any) -> None:
         """An entry in the board's event log (what a console or log port would show)."""
 

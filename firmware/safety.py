@@ -187,6 +187,9 @@ class SafetyFirmware:
             self.red_pos[i] = raw / self.cfg.redundant_counts_per_unit[i]
         self.hal.dpm_write(dm.SP_STOP_THRESHOLD, [_w16(self._stop_threshold_raw)])
         self.nmt.reset()
+        # Only what `on_frame` consumes raises a receive interrupt (the controller's filter).
+        self.hal.can_accept(self.nmt.rx_ids | {cm.SYNC_ID, *self._pos_codecs,
+                                               *(cm.HEARTBEAT_BASE + n for n in self._silent)})
 
     def on_tick(self) -> None:
         """Unused: all periodic work hangs off the A/D interrupt."""

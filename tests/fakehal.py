@@ -17,6 +17,7 @@ class FakeBoardHal:
         self.sent: list[tuple[Any, ...]] = []
         self.reports: list[tuple[str, dict]] = []
         self.probes: dict[str, float] = {}
+        self.accepted: frozenset[int] | None = None  # the acceptance filter last programmed
 
     def now_ns(self) -> int:
         return self.t
@@ -25,6 +26,9 @@ class FakeBoardHal:
         frame = (can_id, bytes(data))
         self.sent.append((self.t, *frame) if self.timestamp_sends else frame)
         return True
+
+    def can_accept(self, can_ids: frozenset[int]) -> None:
+        self.accepted = frozenset(can_ids)
 
     def report(self, kind: str, **details: Any) -> None:
         self.reports.append((kind, details))

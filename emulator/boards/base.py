@@ -146,6 +146,9 @@ class Board:
     def can_send(self, can_id: int, data: bytes) -> bool:
         return self.ctrl.send(Frame(can_id, bytes(data)))
 
+    def can_accept(self, can_ids: frozenset[int]) -> None:
+        self.ctrl.accept = frozenset(can_ids)
+
     def report(self, kind: str, **details: Any) -> None:
         self.events.add(self.env.now, self.name, kind, details)
 

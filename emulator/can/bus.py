@@ -285,6 +285,9 @@ class CanBus:
             if cb is not None:
                 if rx_hooks and not all(h(r, frame, t) for h in rx_hooks):
                     continue
+                accept = r.accept
+                if accept is not None and (frame.extended or frame.can_id not in accept):
+                    continue  # the acceptance filter: no receive interrupt
                 cb(frame, t)
         self.frames_ok += 1
         self.busy_bits += (t - self._t_sof) // self.bit_ns + INTERMISSION_BITS

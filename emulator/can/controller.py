@@ -63,7 +63,7 @@ class CanController:
         "bus", "name", "index", "on_receive", "on_tx_done", "on_state_change",
         "tx_queue_len", "tec", "rec", "state", "one_shot",
         "tx_ok", "rx_ok", "tx_errors", "rx_errors", "arb_lost", "tx_aborted",
-        "queue", "inflight", "level", "suspend_until", "_seq", "_delayed",
+        "queue", "inflight", "level", "suspend_until", "_seq", "_delayed", "accept",
     )
 
     def __init__(self, bus: BusPort, name: str, index: int,
@@ -97,6 +97,10 @@ class CanController:
         self.suspend_until = -1  # a passive transmitter may not start before this instant
         self._seq = 0
         self._delayed = 0
+        # Acceptance filter (the firmware programs it through its HAL): the standard ids whose
+        # frames reach ``on_receive``; None accepts every frame.  Filtered frames are still
+        # acknowledged and counted (REC), as in a controller's hardware filter.
+        self.accept: frozenset[int] | None = None
 
     def __repr__(self) -> str:
         return (f"CanController({self.name!r}, tec={self.tec}, rec={self.rec}, "
