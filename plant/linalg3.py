@@ -15,3 +15,19 @@ def solve3(a00: float, a01: float, a02: float, a10: float, a11: float, a12: floa
     x1 = (a00 * (b1 * a22 - a12 * b2) - b0 * m1 + a02 * (a10 * b2 - b1 * a20)) * inv
     x2 = (a00 * (a11 * b2 - b1 * a21) - a01 * (a10 * b2 - b1 * a20) + b0 * m2) * inv
     return x0, x1, x2
+
+
+def newton_step(g1: float, c: tuple[float, ...], k: tuple[float, ...], gx: float, gy: float,
+                 gz: float) -> tuple[float, float, float]:
+    """The step s of ((1 + g) I + C K) s = -residual (C, K symmetric, upper triangles
+    (00, 01, 02, 11, 12, 22); the product is not symmetric)."""
+    c00, c01, c02, c11, c12, c22 = c
+    k00, k01, k02, k11, k12, k22 = k
+    return solve3(
+        g1 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
+        c00 * k02 + c01 * k12 + c02 * k22,
+        c01 * k00 + c11 * k01 + c12 * k02, g1 + c01 * k01 + c11 * k11 + c12 * k12,
+        c01 * k02 + c11 * k12 + c12 * k22,
+        c02 * k00 + c12 * k01 + c22 * k02, c02 * k01 + c12 * k11 + c22 * k12,
+        g1 + c02 * k02 + c12 * k12 + c22 * k22,
+        -gx, -gy, -gz)

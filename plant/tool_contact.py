@@ -20,13 +20,12 @@ from plant import kinematics
 from plant.config import PlantConfig, ToolSpec
 from plant.contact import Primitive
 from plant.cutting import Cutting
-from plant.linalg3 import solve3
+from plant.hold_model import HOLD_RADIUS_M, HeldContact, hold_model, solve_held
+from plant.linalg3 import newton_step
 from plant.sensors import Mat3
 from plant.workspace import Workspace
 
 _CLEAR_SAFETY_M = 1.0e-9   # rounding guard on the cached clearance bounds
-_HOLD_RADIUS_M = 1.0e-11   # a converged contact solve is linearised within this radius
-_HOLD_RADIUS2 = _HOLD_RADIUS_M * _HOLD_RADIUS_M
 _ZERO3 = (0.0, 0.0, 0.0)
 
 
@@ -46,22 +45,6 @@ class CandidateCache(NamedTuple):
 
 
 _NO_CANDIDATES = CandidateCache(0.0, 0.0, 0.0, -1.0, -1, [], False, [])
-
-
-def _newton_step(g1: float, c: tuple[float, ...], k: tuple[float, ...], gx: float, gy: float,
-                 gz: float) -> tuple[float, float, float]:
-    """The step s of ((1 + g) I + C K) s = -residual (C, K symmetric, upper triangles
-    (00, 01, 02, 11, 12, 22); the product is not symmetric)."""
-    c00, c01, c02, c11, c12, c22 = c
-    k00, k01, k02, k11, k12, k22 = k
-    return solve3(
-        g1 + c00 * k00 + c01 * k01 + c02 * k02, c00 * k01 + c01 * k11 + c02 * k12,
-        c00 * k02 + c01 * k12 + c02 * k22,
-        c01 * k00 + c11 * k01 + c12 * k02, g1 + c01 * k01 + c11 * k11 + c12 * k12,
-        c01 * k02 + c11 * k12 + c12 * k22,
-        c02 * k00 + c12 * k01 + c22 * k02, c02 * k01 + c12 * k11 + c22 * k12,
-        g1 + c02 * k02 + c12 * k12 + c22 * k22,
-        -gx, -gy, -gz)
 
 
 class ToolContact:
@@ -106,7 +89,7 @@ class ToolContact:
         """Drop every cached result (candidates, held linear model, compliance, cutting
         coefficient): called whenever an input they were derived from changes."""
         self._cache = _NO_CANDIDATES
-        self._lin: tuple | None = None
+        self._lin: HeldContact | None = None
         self._rcache_key = (1e9, 1e9)
         self.cutting.invalidate()
 
@@ -254,43 +237,14 @@ class ToolContact:
         g1 = 1.0 + gam
         tol2 = self._newton_tol2
         lin = self._lin
-        if lin is not None and lin[0] is cands and not cutting:
-            # the quasi-static solve on the contact law linearised by `_hold_model` (the same
-            # Newton iteration and tolerance), while the tool point stays within its radius
-            (_, pex, pey, pez, fex, fey, fez, k00, k01, k02, k11, k12, k22, recs0) = lin
-            hx, hy, hz = dx, dy, dz
-            for _ in range(2):
-                ax, ay, az = p0x + hx - pex, p0y + hy - pey, p0z + hz - pez
-                if ax * ax + ay * ay + az * az >= _HOLD_RADIUS2:
-                    break
-                fx = fex - (k00 * ax + k01 * ay + k02 * az)
-                fy = fey - (k01 * ax + k11 * ay + k12 * az)
-                fz = fez - (k02 * ax + k12 * ay + k22 * az)
-                tx_, ty_, tz_ = fx + fsx, fy + fsy, fz + fsz
-                gx = g1 * hx - (c00 * tx_ + c01 * ty_ + c02 * tz_) - ox
-                gy = g1 * hy - (c01 * tx_ + c11 * ty_ + c12 * tz_) - oy
-                gz = g1 * hz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
-                if gx * gx + gy * gy + gz * gz < tol2:
-                    self.delta = (hx, hy, hz)
-                    px, py, pz = p0x + hx, p0y + hy, p0z + hz
-                    recs = []
-                    for key, pen, nx, ny, nz, kn, damp in recs0:
-                        pen -= nx * ax + ny * ay + nz * az
-                        fn = kn * pen
-                        fd = -fn * damp * (vtx * nx + vty * ny + vtz * nz)
-                        if fd < -fn:
-                            fd = -fn
-                        fx += fd * nx
-                        fy += fd * ny
-                        fz += fd * nz
-                        recs.append((key, pen, nx, ny, nz, px, py, pz, fn + fd))
-                    self.contacts = recs
-                    self.f_env = (fx, fy, fz)
-                    self.f_total = ftot = (fx + fcx, fy + fcy, fz + fcz)
-                    return ftot
-                # exact for the linear law: the next pass only re-checks the radius
-                sx, sy, sz = _newton_step(g1, cb, (k00, k01, k02, k11, k12, k22), gx, gy, gz)
-                hx, hy, hz = hx + sx, hy + sy, hz + sz
+        if lin is not None and lin.cands is cands and not cutting:
+            held = solve_held(lin, cb, g1, ox, oy, oz, tol2, dx, dy, dz, p0x, p0y, p0z,
+                              fsx, fsy, fsz, vtx, vty, vtz)
+            if held is not None:
+                self.delta, self.contacts, f_env = held
+                self.f_env = f_env
+                self.f_total = ftot = (f_env[0] + fcx, f_env[1] + fcy, f_env[2] + fcz)
+                return ftot
         anchors = self._anchors
         # one slot per candidate: [primitive, point, squared clearance there]; a candidate
         # whose query came back empty is not asked again while the tool point stays inside
@@ -392,7 +346,7 @@ class ToolContact:
             if gx * gx + gy * gy + gz * gz < tol2:
                 conv = True
                 break
-            sx, sy, sz = _newton_step(g1, cb, (k00, k01, k02, k11, k12, k22), gx, gy, gz)
+            sx, sy, sz = newton_step(g1, cb, (k00, k01, k02, k11, k12, k22), gx, gy, gz)
             dx, dy, dz = dx + sx, dy + sy, dz + sz
             if it >= niter:
                 break
@@ -406,9 +360,9 @@ class ToolContact:
         self._lin = None
         # (not while moving: the next step would leave the radius anyway)
         if (conv and contacts and not cutting
-                and (vtx * vtx + vty * vty + vtz * vtz) * h * h < _HOLD_RADIUS_M ** 2):
-            self._lin = self._hold_model(cands, slots, contacts, slide, px, py, pz, fx, fy, fz,
-                                         (k00, k01, k02, k11, k12, k22))
+                and (vtx * vtx + vty * vty + vtz * vtz) * h * h < HOLD_RADIUS_M ** 2):
+            self._lin = hold_model(cands, slots, contacts, slide, px, py, pz, fx, fy, fz,
+                                   (k00, k01, k02, k11, k12, k22))
         # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
         # zero at zero penetration so there is no force jump at impact.
         recs = []
@@ -427,36 +381,3 @@ class ToolContact:
         self.f_env = (ex_, ey_, ez_)
         self.f_total = (ex_ + fcx, ey_ + fcy, ez_ + fcz)
         return self.f_total
-
-    def _hold_model(self, cands: list, slots, contacts: list, slide: list, px: float,
-                    py: float, pz: float, fx: float, fy: float, fz: float,
-                    k: tuple[float, ...]) -> tuple | None:
-        """The contact law linearised at a converged tool point, or None if it may not be.
-
-        Within `_HOLD_RADIUS_M` of that point the contact set cannot change (every active
-        contact is deeper than twice the radius, every other candidate is farther than its
-        clearance bound) and every contact sticks with margin, so the contact force is the
-        smooth function F(p) = F_e - K (p - p_e) up to second-order terms: force x curvature
-        / rho x radius^2, about 1e-5 N (1e-10 m of tool deflection, a tenth of the Newton
-        tolerance) even at the 1e-7 m clamp of the cone's azimuthal curvature.
-        """
-        rho = _HOLD_RADIUS_M
-        for slot in slots:
-            c2 = slot[4]
-            if c2 == 0.0:
-                return None               # touching its boundary without a contact
-            if c2 > 0.0:
-                ax, ay, az = px - slot[1], py - slot[2], pz - slot[3]
-                if math.sqrt(c2) - math.sqrt(ax * ax + ay * ay + az * az) <= rho:
-                    return None
-        recs = []
-        for ((pen, nx, ny, nz, key, _, _u), mat, _name), sl in zip(contacts, slide,
-                                                                   strict=True):
-            if pen <= 2.0 * rho:
-                return None
-            et = math.sqrt(sl[4] * sl[4] + sl[5] * sl[5] + sl[6] * sl[6])
-            kt = mat.tangential_n_per_m
-            if kt * (et + rho) >= mat.friction * mat.stiffness_n_per_m * (pen - rho):
-                return None               # sliding, or near it
-            recs.append((key, pen, nx, ny, nz, mat.stiffness_n_per_m, mat.damping_s_per_m))
-        return (cands, px, py, pz, fx, fy, fz, *k, recs)

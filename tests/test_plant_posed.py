@@ -125,9 +125,9 @@ def test_tool_solve_stiffness_of_a_ball_in_a_tilted_cone_is_the_force_law_jacobi
             tc.forces(1e-3, cands, cutting, 0.0, 0.0, 0.0, *p0, 0.0, 0.0, 0.0)
         lin = tc._lin
         assert lin is not None, "the solve did not settle into its held model"
-        k = np.array(lin[7:13])
+        k = np.array([lin.k00, lin.k01, lin.k02, lin.k11, lin.k12, lin.k22])
         kmat = np.array([[k[0], k[1], k[2]], [k[1], k[3], k[4]], [k[2], k[4], k[5]]])
-        tip = np.array(lin[1:4])
+        tip = np.array([lin.x_m, lin.y_m, lin.z_m])
         h = 1e-9
         jac = np.column_stack([(_penalty_force([prim], tip + h * e, rb)
                                 - _penalty_force([prim], tip - h * e, rb)) / (2 * h)

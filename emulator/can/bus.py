@@ -30,32 +30,13 @@ from .controller import (
     BUS_OFF,
     ERROR_ACTIVE,
     ERROR_PASSIVE,
-    PASSIVE_LIMIT,
-    WARNING_LIMIT,
     CanController,
     ReceiveCallback,
     StateCallback,
 )
-from .frame import Frame, eof_bits, field_at, stuffed_len
-from .message import SimMessage, error_message, frame_message
-from .socketcan import (
-    CAN_ERR_ACK,
-    CAN_ERR_BUSERROR,
-    CAN_ERR_BUSOFF,
-    CAN_ERR_CNT,
-    CAN_ERR_CRTL,
-    CAN_ERR_CRTL_ACTIVE,
-    CAN_ERR_CRTL_RX_PASSIVE,
-    CAN_ERR_CRTL_RX_WARNING,
-    CAN_ERR_CRTL_TX_PASSIVE,
-    CAN_ERR_CRTL_TX_WARNING,
-    CAN_ERR_PROT,
-    CAN_ERR_PROT_ACTIVE,
-    CAN_ERR_PROT_LOC,
-    CAN_ERR_PROT_TX,
-    CAN_ERR_RESTARTED,
-    PROT_TYPE_OF_KIND,
-)
+from .errmsg import bus_off_message, error_frame_message, level_message, restarted_message
+from .frame import Frame, eof_bits, stuffed_len
+from .message import SimMessage, frame_message
 from .verdicts import BitError
 
 ARB_PRIORITY = 2
@@ -376,33 +357,12 @@ class CanBus:
         self.error_frames += 1
         self.busy_bits += (t - self._t_sof) // self.bit_ns + INTERMISSION_BITS
         if self._listeners:
-            self._emit(self._error_frame_message(tx, frame, err, ack_error, dominant, k, t))
+            self._emit(error_frame_message(tx, frame, err, ack_error, dominant, k,
+                                           self.epoch_ns + t, self.name))
         for c, _dtec, _drec in deltas:
             c.evaluate(t)
         tx.suspend_if_passive(t, (INTERMISSION_BITS + SUSPEND_BITS) * self.bit_ns)
         self._arbitrate_after(INTERMISSION_BITS * self.bit_ns)
-
-    def _error_frame_message(self, tx: CanController, frame: Frame, err: BitError,
-                             ack_error: bool, dominant: bool, k: int, t: int) -> SimMessage:
-        data = bytearray(8)
-        if ack_error or err.kind == "ack":
-            # data[2..3] are only valid with the PROT class bit (error.h), so it goes with
-            # the ACK location; the transmitter is the one that misses the ACK.
-            cls = CAN_ERR_ACK | CAN_ERR_PROT | CAN_ERR_BUSERROR | CAN_ERR_CNT
-            data[2] = CAN_ERR_PROT_TX
-            data[3] = CAN_ERR_PROT_LOC["ACK"]
-        else:
-            cls = CAN_ERR_PROT | CAN_ERR_BUSERROR | CAN_ERR_CNT
-            data[2] = PROT_TYPE_OF_KIND.get(err.kind, 0)
-            if err.detector in ("tx", tx.name):
-                data[2] |= CAN_ERR_PROT_TX
-            if dominant:
-                data[2] |= CAN_ERR_PROT_ACTIVE
-            data[3] = CAN_ERR_PROT_LOC[field_at(frame, k)]
-        # The counters reported are the transmitter's, after this error.
-        data[6] = min(tx.tec, 255)
-        data[7] = min(tx.rec, 255)
-        return error_message(cls, data, self.epoch_ns + t, self.name)
 
     def _emit(self, msg: SimMessage) -> None:
         for listener in self._listeners:
@@ -410,21 +370,8 @@ class CanBus:
 
     def controller_level(self, c: CanController, level: int, t: int) -> None:
         """A controller crossed a SocketCAN level (active/warning/passive)."""
-        if not self._listeners:
-            return
-        data = bytearray(8)
-        if level == 2:
-            data[1] = ((CAN_ERR_CRTL_TX_PASSIVE if c.tec >= PASSIVE_LIMIT else 0)
-                       | (CAN_ERR_CRTL_RX_PASSIVE if c.rec >= PASSIVE_LIMIT else 0))
-        elif level == 1:
-            data[1] = ((CAN_ERR_CRTL_TX_WARNING if c.tec >= WARNING_LIMIT else 0)
-                       | (CAN_ERR_CRTL_RX_WARNING if c.rec >= WARNING_LIMIT else 0))
-        else:
-            data[1] = CAN_ERR_CRTL_ACTIVE
-        data[6] = min(c.tec, 255)
-        data[7] = min(c.rec, 255)
-        self._emit(error_message(CAN_ERR_CRTL | CAN_ERR_CNT, data, self.epoch_ns + t,
-                                 self.name))
+        if self._listeners:
+            self._emit(level_message(c, level, self.epoch_ns + t, self.name))
 
     # --- bus-off and recovery ---------------------------------------------------------------
 
@@ -433,11 +380,7 @@ class CanBus:
         self._n_live -= 1
         self._bus_off[c] = [0, 0, 0]
         if self._listeners:
-            data = bytearray(8)
-            data[6] = min(c.tec, 255)
-            data[7] = min(c.rec, 255)
-            self._emit(error_message(CAN_ERR_BUSOFF | CAN_ERR_CNT, data, self.epoch_ns + t,
-                                     self.name))
+            self._emit(bus_off_message(c, self.epoch_ns + t, self.name))
         # Count 11-bit recessive sequences from the start of the stretch now in progress.
         self._plan_recovery(c, self._run_start)
         if c.on_state_change is not None:
@@ -471,7 +414,7 @@ class CanBus:
         self._n_live += 1
         c.recovered()
         if self._listeners:
-            self._emit(error_message(CAN_ERR_RESTARTED, bytes(8), self.epoch_ns + t, self.name))
+            self._emit(restarted_message(self.epoch_ns + t, self.name))
         if c.on_state_change is not None:
             c.on_state_change(BUS_OFF, ERROR_ACTIVE, t)
         if c.queue:
