@@ -8,11 +8,12 @@ same source runs as Python (on lists) and compiled by numba (on float64 arrays):
 arithmetic is the same operations in the same order, no fast-math, so both give the same bits
 (tests/test_joint_step.py checks it).
 
-`KERNEL` says which one `Plant` uses: "python" unless the environment variable
-ROBODOC_EMU_KERNEL=numba asks for the compiled one and numba imports (`pip install
-'.[fast]'`); without numba it falls back to the plain step, with a warning.  The plain step is
-the default because importing numba costs about as much CPU as the compiled step saves on the
-reference scenario (docs/performance.md has the figures); long runs (`mill`) gain.
+`KERNEL` says which one `Plant` uses, chosen by the environment variable ROBODOC_EMU_KERNEL:
+"auto" (the default) compiles the step when numba is installed (`pip install '.[fast]'`) and
+runs the plain step otherwise; "numba" asks for the compiled step (a warning and the plain
+step without numba); "python" forces the plain step.  With numba's on-disk cache
+(`cache=True`) a run pays the import and a cache load, about 1 s of CPU, which the compiled
+step wins back within the reference scenario (docs/performance.md has the figures).
 """
 
 from __future__ import annotations
@@ -96,21 +97,28 @@ def joint_step(s: Any, u: Any, e: Any, c: Any, h: float) -> None:
     s[9] = v4
 
 
-def _compile() -> tuple[Any, str]:
-    if os.environ.get("ROBODOC_EMU_KERNEL", "python").lower() != "numba":
+def _compile(choice: str) -> tuple[Any, str]:
+    """The step for a ROBODOC_EMU_KERNEL value, and its name ("python" or "numba")."""
+    choice = choice.lower()
+    if choice not in ("auto", "numba", "python"):
+        warnings.warn(f"ROBODOC_EMU_KERNEL={choice!r} is not auto, numba or python: auto",
+                      stacklevel=2)
+        choice = "auto"
+    if choice == "python":
         return joint_step, "python"
     try:
         import numba
     except ImportError:
-        warnings.warn("ROBODOC_EMU_KERNEL=numba but numba is not installed: the plain "
-                      "joint step runs (pip install '.[fast]')", stacklevel=2)
+        if choice == "numba":
+            warnings.warn("ROBODOC_EMU_KERNEL=numba but numba is not installed: the plain "
+                          "joint step runs (pip install '.[fast]')", stacklevel=2)
         return joint_step, "python"
     # No fast-math: the compiled step must give the plain step's bits.  cache=True keeps the
     # machine code beside this file (or in numba's user cache) across runs.
     return numba.njit(cache=True, nogil=True)(joint_step), "numba"
 
 
-step, KERNEL = _compile()
+step, KERNEL = _compile(os.environ.get("ROBODOC_EMU_KERNEL", "auto"))
 
 
 def vector(n: int) -> Any:

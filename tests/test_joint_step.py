@@ -8,6 +8,7 @@ positions beyond the hard stops, sticking and slipping motors, tool loads).
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -109,3 +110,24 @@ def test_kernel_choice_is_reported() -> None:
     v = joint_step.vector(3)
     assert isinstance(v, list if joint_step.KERNEL == "python" else np.ndarray)
     assert list(v) == [0.0, 0.0, 0.0]
+
+
+def test_kernel_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    """ROBODOC_EMU_KERNEL: python forces the plain step; auto compiles when numba imports and
+    falls back silently when it does not; numba without numba warns; anything else warns."""
+    import warnings
+
+    assert joint_step._compile("python") == (joint_step.joint_step, "python")
+    assert joint_step._compile("Python")[1] == "python"
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba -> ImportError
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert joint_step._compile("auto") == (joint_step.joint_step, "python")
+    with pytest.warns(UserWarning, match="numba is not installed"):
+        assert joint_step._compile("numba")[1] == "python"
+    with pytest.warns(UserWarning, match="not auto, numba or python"):
+        assert joint_step._compile("fortran")[1] == "python"
+    monkeypatch.undo()
+    pytest.importorskip("numba")
+    step, name = joint_step._compile("auto")
+    assert name == "numba" and step is not joint_step.joint_step
