@@ -98,7 +98,8 @@ def test_sp_filter_rejects_only_frames_the_firmware_ignores() -> None:
 
     def outputs(node: tuple[SafetyFirmware, Hal]) -> Any:
         sp, hal = node
+        # _hb_ns: when each ACC's heartbeat was last seen (what the silence watch reads)
         return (hal.sent, hal.reports, hal.mem, hal.permit, sp.status_word(bool(hal.power)),
-                sp.nmt.state)
+                sp.nmt.state, dict(sp._hb_ns))
 
     _run_twins(make, drive, feed, lambda n: n[1].accepted, outputs)
