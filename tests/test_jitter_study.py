@@ -55,7 +55,10 @@ def test_bad_study_files_name_the_key(tmp_path: Path, edit, key):
 def test_onset_is_the_first_point_over_the_limit():
     """Seed-mean force oscillation RMS against the limit, in sweep order."""
     st = load(EXAMPLE)
-    rms = [0.1, 0.3, 1.4, 0.8, 3.0]  # the dip after the first crossing must not matter
+    lim = st.unstable_rms_n
+    assert lim is not None and len(st.points) >= 4
+    # the dip after the first crossing must not matter
+    rms = [0.1 * lim, 0.3 * lim, 1.4 * lim, 0.8 * lim] + [3.0 * lim] * (len(st.points) - 4)
     res = [PointResult(p, tuple({"run_id": r.run_id, "outcome": "completed",
                                  "metrics": {"force_osc_rms_n": v}} for r in p.runs),
                        np.zeros(0)) for p, v in zip(st.points, rms, strict=True)]

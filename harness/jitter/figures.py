@@ -17,10 +17,12 @@ from harness.jitter.study import Study  # noqa: E402
 
 PANELS = (("force_osc_rms_n", "force oscillation RMS (N)"),
           ("force_osc_peak_n", "force oscillation peak (N)"),
+          ("force_settle_s", "force settling time, +-1 N (s)"),
           ("track_rms_mm", "tracking error RMS (mm)"),
           ("pause_latency_ms", "pause reaction latency (ms)"),
           ("stop_latency_ms", "stop reaction latency (ms)"),
-          ("sync_pdo_ms", "SYNC to set-point latency p99 (ms)"))
+          ("sync_pdo_ms", "SYNC to set-point latency p99 (ms)"),
+          ("rt_overruns", "RT overruns per run"))
 
 
 def _xlabel(study: Study) -> str:
@@ -43,7 +45,7 @@ def _groups(study: Study, results: list[PointResult]) -> list[tuple[str, list[Po
 def metrics_figure(study: Study, results: list[PointResult], path: Path) -> Path:
     """metrics.png: a panel per metric against the first swept parameter."""
     sw = study.sweeps[0]
-    fig, axes = plt.subplots(2, 3, figsize=(14, 8), constrained_layout=True)
+    fig, axes = plt.subplots(2, 4, figsize=(18, 8), constrained_layout=True)
     for ax, (name, title) in zip(axes.flat, PANELS, strict=True):
         for gi, (label, group) in enumerate(_groups(study, results)):
             color = f"C{gi}"

@@ -21,8 +21,8 @@ from harness.trace import compute_stats, read_trace
 
 # The PC's set-point RPDOs to the three ACCs: the frames the RT loop owes every cycle.
 SETPOINT_IDS = tuple(cm.RPDO_BASE[0] + n for n in (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3))
-SEED_METRICS = ("force_osc_rms_n", "force_osc_peak_n", "force_error_n", "track_rms_mm",
-                "track_max_mm")
+SEED_METRICS = ("force_osc_rms_n", "force_osc_peak_n", "force_settle_s", "force_error_n",
+                "track_rms_mm", "track_max_mm")
 REACTIONS = ("pause_latency_ms", "stop_latency_ms")
 PERCENTILES = (50, 99, 100)
 

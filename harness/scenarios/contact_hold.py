@@ -160,6 +160,42 @@ def _crossing_ns(t: np.ndarray, f: np.ndarray, level: float, t0: int, t1: int) -
     return int(t[sel[0]]) if sel.size else None
 
 
+SETTLE_BAND_N = 1.0  # settled: the true force within this of the commanded force from then on
+
+
+def hold_force_metrics(t: np.ndarray, f: np.ndarray, start_ns: int, settle_ns: int,
+                       end_ns: int, force_n: float) -> dict[str, float]:
+    """Force metrics of a hold on the true force `f` (N) sampled at `t` (ns), the hold being
+    [start_ns, end_ns) with the commanded `force_n`.
+
+    `force_settle_s`: from the start to the end of the last sample outside +-SETTLE_BAND_N of
+    the commanded force (the whole hold when it ends outside: it never settled); it holds the
+    start's transients (contact, Z stick-slip, docs/jitter.md).  The oscillation metrics are
+    over [start + settle_ns, end) only, so that they judge the loop's steady behaviour:
+    `force_osc_rms_n` / `force_osc_peak_n` (RMS and peak of the deviation from the window's
+    mean), `force_mean_n`, `force_error_n` (mean minus commanded)."""
+    out: dict[str, float] = {}
+    sel = (t >= start_ns) & (t < end_ns)
+    if not sel.any():
+        return out
+    th, fh = t[sel], f[sel]
+    outside = np.flatnonzero(np.abs(fh - force_n) > SETTLE_BAND_N)
+    if outside.size == 0:
+        out["force_settle_s"] = 0.0
+    else:
+        k = outside[-1]
+        t_end = th[k + 1] if k + 1 < th.size else end_ns
+        out["force_settle_s"] = (int(t_end) - start_ns) / 1e9
+    fs = fh[th >= start_ns + settle_ns]
+    if fs.size:
+        dev = fs - fs.mean()
+        out["force_mean_n"] = float(fs.mean())
+        out["force_error_n"] = float(fs.mean() - force_n)
+        out["force_osc_rms_n"] = float(np.sqrt(np.mean(dev * dev)))
+        out["force_osc_peak_n"] = float(np.abs(dev).max())
+    return out
+
+
 def contact_hold_metrics(system: Any, sc: ContactHoldScenario) -> dict[str, Any]:
     """True force oscillation in the hold, tracking of the approach line, reaction latencies
     of the pause (true force crossing the SP's pause threshold -> the PC's pause) and the stop
@@ -171,17 +207,9 @@ def contact_hold_metrics(system: Any, sc: ContactHoldScenario) -> dict[str, Any]
     hold = _phase_window(system, "hold")
     nan = float("nan")
     if hold is not None:
-        # the fcomply verb's own window: from the hold mark + settle to the verb's end
-        t0 = hold[0] + round(p.settle_s * 1e9)
+        # the fcomply verb's own window: from the hold mark to the verb's end
         t1 = min(hold[1], hold[0] + round(p.hold_s * 1e9))
-        sel = (t >= t0) & (t < t1)
-        if sel.any():
-            fs = f[sel]
-            dev = fs - fs.mean()
-            out["force_mean_n"] = float(fs.mean())
-            out["force_error_n"] = float(fs.mean() - p.force_n)
-            out["force_osc_rms_n"] = float(np.sqrt(np.mean(dev * dev)))
-            out["force_osc_peak_n"] = float(np.abs(dev).max())
+        out.update(hold_force_metrics(t, f, hold[0], round(p.settle_s * 1e9), t1, p.force_n))
     # tracking: the true tip against the commanded straight segment above -> hover
     above, hover = sc.targets(cfg)
     app = _phase_window(system, "approach")
