@@ -63,6 +63,9 @@ def metrics_figure(study: Study, results: list[PointResult], path: Path) -> Path
                     xs.append(x)
                     means.append(float(vals.mean()))
             ax.plot(xs, means, "-", lw=1.8, color=color, label=label or "seed mean")
+        if name == "force_osc_rms_n" and study.unstable_rms_n is not None:
+            ax.axhline(study.unstable_rms_n, color="0.4", ls="--", lw=1,
+                       label=f"unstable above {study.unstable_rms_n:g} N")
         ax.set_xlabel(_xlabel(study))
         ax.set_ylabel(title)
         ax.grid(True, alpha=0.3)
