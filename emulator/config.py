@@ -134,7 +134,9 @@ class ServoTuning:
     theta2: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 2.0, 1.0))
     z: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.003, 0.2, 10.0))
     roll: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0, 0.1))
-    pitch: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0, 0.1))
+    # pitch at 20 Hz: commissioned for the moment of the cutting force on its light inertia
+    # (docs/firmware.md, "Commissioning values"); at 8 Hz it yielded 4.6 times the structure.
+    pitch: AxisTuning = field(default_factory=lambda: AxisTuning(20.0, 1.0, 0.03, 3.0, 0.1))
 
     def axis(self, name: str) -> AxisTuning:
         return getattr(self, name)

@@ -14,7 +14,8 @@ One axis along the pressing direction, linearised about the contact's equilibriu
 * optionally a load spring on the servo (`load_ratio` = its stiffness over m w^2): the
   contact force the axis itself holds against;
 * optionally a compliant wrist between the axis and the contact (`wrist_ratio`): a second
-  servo of the same design, held at rest, whose yield along the pushing direction adds to the
+  servo of the same design (its own bandwidth `wrist_bandwidth_hz`, default the axis's), held
+  at rest, whose yield along the pushing direction adds to the
   axis's position; `wrist_ratio` = k_e c^2 / (m_w w^2), with m_w the wrist's tip-referred mass
   (its inertia over the lever squared) and c the cosine between the push and the direction
   the wrist moves the tip.  Its integrator makes it rigid at rest, not within a tick.
@@ -31,10 +32,13 @@ import math
 def _response(a: float, *, T: float = 0.0182, bandwidth_hz: float = 8.0,
               force_age_s: float = 0.8e-3, setpoint_delay_s: float = 1.6e-3,
               servo_phase_s: float = 0.5e-3, load_ratio: float = 0.0,
-              wrist_ratio: float = 0.0, ticks: int = 260) -> list[float]:
+              wrist_ratio: float = 0.0, wrist_bandwidth_hz: float | None = None,
+              ticks: int = 260) -> list[float]:
     """|F_k| (normalised) per PC tick after a unit set-point step, at loop gain a."""
     w = 2.0 * math.pi * bandwidth_hz
     kp, ki, kd = 3.0 * w * w, w ** 3, 3.0 * w
+    ww = 2.0 * math.pi * (wrist_bandwidth_hz or bandwidth_hz)  # the wrist's own servo design
+    kpw, kiw, kdw = 3.0 * ww * ww, ww ** 3, 3.0 * ww
     kl = load_ratio * w * w
     kw = wrist_ratio * w * w
     y = vy = y_prev = vel_y = integ_y = u_y = 0.0  # the wrist's yield (tip units) and servo
@@ -75,7 +79,7 @@ def _response(a: float, *, T: float = 0.0182, bandwidth_hz: float = 8.0,
                 integ += e * ts
                 vel_y += beta * ((y - y_prev) / ts - vel_y)
                 y_prev = y
-                u_y = -kp * y - kd * vel_y + ki * integ_y
+                u_y = -kpw * y - kdw * vel_y + kiw * integ_y
                 integ_y -= y * ts
             v += h * (u - kl * (x + y))
             x += h * v

@@ -38,7 +38,8 @@ def _side_prediction() -> float:
     cfg = SystemConfig()
     t_s = cfg.pc.clock.period_ns * 1e-9
     k_e = 2.1e4  # N/m: the side's stiffness as point-of-contact measures it (quasi-static)
-    w = 2.0 * math.pi * cfg.servo.pitch.bandwidth_hz
+    w = 2.0 * math.pi * cfg.servo.theta2.bandwidth_hz  # the arm's servo design
+    w_w = 2.0 * math.pi * cfg.servo.pitch.bandwidth_hz  # the wrist's
     lever = cfg.plant.tool("ball_probe").offset_m[2]       # pitch axis to the ball centre
     m_wrist = cfg.plant.joints[4].nominal_inertia / lever ** 2
     x, y = cfg.plant.post.centre_xy_m
@@ -46,6 +47,7 @@ def _side_prediction() -> float:
     theta = cfg.plant.joints[1]     # the lighter arm joint carries the push at the elbow
     m_arm = theta.nominal_inertia / cfg.plant.geometry.l2_m ** 2
     a = onset_a(load_ratio=k_e / (m_arm * w * w), wrist_ratio=k_e * c * c / (m_wrist * w * w),
+                wrist_bandwidth_hz=w_w / (2.0 * math.pi), bandwidth_hz=w / (2.0 * math.pi),
                 hi=4.0)
     return a / (k_e * t_s)
 

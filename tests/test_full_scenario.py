@@ -52,8 +52,4 @@ def test_full_procedure_mills_the_planned_cavity_in_a_randomly_placed_femur(k, t
     if k == 0:
         for name in ("mill_path.png", "cavity_deviation.png", "pin_errors.png", "plan.json"):
             assert (tmp_path / name).stat().st_size > 500
-    assert m["overcut_mm"] < 1.0, m
-    if m["overcut_mm"] > 0.5:
-        # Measured: 0.58 mm on both poses tried; the pitch axis's following error under the
-        # cutting force (+-1.85 mrad, about 0.5 mm at the burr) sets it (servo work, open).
-        pytest.xfail(f"overcut {m['overcut_mm']:.3f} mm > 0.5 mm (pitch servo)")
+    assert m["overcut_mm"] <= 0.5, m  # the target, against the plan in the true femur
