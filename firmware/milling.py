@@ -69,10 +69,10 @@ class MillSettings:
     spinup_s: float = 1.0
     burr_radius_m: float = 0.003
     layer_depth_m: float = 0.002
-    stepover_m: float = 0.002
+    stepover_m: float = 0.003  # half the burr: its scallops (0.4 mm) lie in the allowance
     clearance_m: float = 0.004
     finish_allowance_m: float = 0.001
-    finish_stepover_m: float = 0.001
+    finish_stepover_m: float = 0.0015  # the largest step leaving scallops <= 0.1 mm (docs)
     cavity_size_m: tuple[float, float, float] = (0.020, 0.014, 0.010)
 
     def __post_init__(self) -> None:
