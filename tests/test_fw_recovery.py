@@ -210,7 +210,8 @@ def test_a_paused_mill_resumes_with_kind_1_and_finishes_its_path() -> None:
     w, (x, y, z) = servoing_world()
     pts = cut_path(CAV, R, 0.002, 0.002, 0.004)
     pose = CtPose(translation_m=(x - pts[0][0], y - pts[0][1], z - pts[0][2]))
-    roughing_only = MillSettings(spinup_s=0.2, finish_allowance_m=0.0)  # the path above
+    roughing_only = MillSettings(spinup_s=0.2, finish_allowance_m=0.0, layer_depth_m=0.002,
+                                 stepover_m=0.002)  # the path above
     w.pc_hal.pendant.append(MillCavity(CAV, pose, roughing_only, 0.0))
     for _ in range(60):
         w.tick()
