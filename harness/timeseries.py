@@ -6,20 +6,30 @@ Long form because probes live on different clocks (each board samples at its own
 
 from __future__ import annotations
 
-import csv
-import heapq
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-
-def _t(t_ns: int) -> str:
-    return f"{t_ns // 1_000_000_000}.{t_ns % 1_000_000_000:09d}"
+import numpy as np
 
 
-def _rows(name: str, t: Any, v: Any) -> Iterator[tuple[int, str, float]]:
-    for ti, vi in zip(t.tolist(), v.tolist(), strict=True):
-        yield ti, name, vi
+def _lines(chunk: dict[str, tuple[Any, Any]]) -> Iterator[str]:
+    """The rows of one chunk in time order, ties by probe name, each series in its own order
+    (what one merge of the series by (time, name) gives), as CSV lines."""
+    names = sorted(chunk)
+    times = [np.asarray(chunk[n][0], dtype=np.int64) for n in names]
+    if not times or not sum(len(t) for t in times):
+        return
+    t = np.concatenate(times)
+    key = np.concatenate([np.full(len(ti), i) for i, ti in enumerate(times)])
+    values: list[str] = []
+    for n in names:  # each series' own dtype: an int sample prints as an int
+        values.extend(map(repr, np.asarray(chunk[n][1]).tolist()))
+    order = np.lexsort((key, t)).tolist()  # stable: equal (time, name) keep their order
+    sec, frac = np.divmod(t, 1_000_000_000)
+    sec_l, frac_l, key_l = sec.tolist(), frac.tolist(), key.tolist()
+    for j in order:
+        yield f"{sec_l[j]}.{frac_l[j]:09d},{names[key_l[j]]},{values[j]}\r\n"
 
 
 def write_timeseries(system: Any, out_dir: Path, name: str = "timeseries.csv") -> str:
@@ -27,12 +37,10 @@ def write_timeseries(system: Any, out_dir: Path, name: str = "timeseries.csv") -
 
     Chunk by chunk (`ProbeRecorder.chunks`: every sample of a chunk precedes the next chunk),
     so a long run spooled to disk is written with bounded memory, in the same order as one
-    merge of everything."""
+    merge of everything.  A chunk is ordered with one numpy sort instead of a merge of
+    per-row tuples (a full procedure writes about a million rows)."""
     with open(out_dir / name, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["t_s", "probe", "value"])
+        fh.write("t_s,probe,value\r\n")
         for chunk in system.probes.chunks():
-            streams = [_rows(pname, *chunk[pname]) for pname in sorted(chunk)]
-            for t_ns, pname, value in heapq.merge(*streams):
-                w.writerow([_t(t_ns), pname, repr(value)])
+            fh.writelines(_lines(chunk))
     return name

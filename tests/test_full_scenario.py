@@ -10,6 +10,9 @@ import numpy as np
 import pytest
 
 from harness.run import RunSpec, execute
+from harness.scenarios import REGISTRY
+from harness.scenarios.full import FullScenario
+from harness.scenarios.steps import power_up, shut_down
 
 SMALL = ("mill.cavity_size_m", "0.010,0.008,0.007")  # same physics, a shorter path
 
@@ -57,3 +60,41 @@ def test_full_procedure_mills_the_planned_cavity_in_a_randomly_placed_femur(k, t
         # Measured: 0.58 mm on both poses tried; the pitch axis's following error under the
         # cutting force (+-1.85 mrad, about 0.5 mm at the burr) sets it (servo work, open).
         pytest.xfail(f"overcut {m['overcut_mm']:.3f} mm > 0.5 mm (pitch servo)")
+
+
+class _CheckOnly(FullScenario):
+    """The procedure's calibration check alone, on a powered robot with the ball probe."""
+
+    name = "calibration-check-only"
+
+    def script(self, op):
+        yield from power_up(op)
+        ok = yield from self.calibration_check(op)
+        op.phase(f"check_{'ok' if ok else 'refused'}")
+        yield from shut_down(op, retreat=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("error_m", [0.0, 0.0006])
+def test_calibration_check_passes_the_right_tool_and_stops_a_mount_error(error_m, monkeypatch):
+    """A ball probe mounted 0.6 mm off across the tool, in a direction drawn at random,
+    moves a touch tilted by p towards it by about e cos(phi) sin(p) from the level one
+    (phi its angle from the tilt's yaw): the check, two tilts at yaws 90 degrees apart, sees
+    at least 0.6 sin(0.35) / sqrt(2) = 0.14 mm > 0.1 mm and stops the procedure; the
+    right tool passes."""
+    monkeypatch.setitem(REGISTRY, _CheckOnly.name, _CheckOnly)
+    phi = np.random.default_rng(41).uniform(0.0, 2 * np.pi)
+    err = (error_m * np.cos(phi), error_m * np.sin(phi), 0.0)
+    r = execute(RunSpec(_CheckOnly.name, seed=5, overrides=(
+        ("plant.errors.tool_offset_m", ",".join(repr(float(v)) for v in err)),)))
+    assert r.outcome == "completed", (r.outcome, r.error)
+    spread_mm = r.metrics["calibration_check_mm"]
+    phases = [e["name"] for e in r.events if e["kind"] == "phase"]
+    # The heights the tilts should see, from the geometry (tool frame x along the tilt at
+    # yaw 0, y at yaw pi/2): the larger of the two projections times sin(pitch).
+    expect_mm = error_m * 1e3 * np.sin(0.35) * max(abs(np.cos(phi)), abs(np.sin(phi)))
+    if error_m == 0.0:
+        assert spread_mm <= 0.02 and "check_ok" in phases, (spread_mm, phases)
+    else:
+        assert spread_mm > 0.1 and "check_refused" in phases, (spread_mm, phases)
+        assert abs(spread_mm - expect_mm) < 0.25 * expect_mm, (spread_mm, expect_mm)

@@ -49,3 +49,39 @@ def test_flush_without_spool_keeps_everything():
     rec.flush(10)
     t, v = rec.series("x")
     assert t.tolist() == [5] and v.tolist() == [1.0]
+
+
+def _merged_csv(rec: ProbeRecorder) -> bytes:
+    """The plain writer: csv rows of one heap merge of every series' (t, name, value)."""
+    import csv
+    import heapq
+    import io
+
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(["t_s", "probe", "value"])
+    for chunk in rec.chunks():
+        streams = [[(t, n, v) for t, v in zip(chunk[n][0].tolist(), chunk[n][1].tolist(),
+                                              strict=True)] for n in sorted(chunk)]
+        for t, n, v in heapq.merge(*streams):
+            w.writerow([f"{t // 1_000_000_000}.{t % 1_000_000_000:09d}", n, repr(v)])
+    return buf.getvalue().encode()
+
+
+def test_csv_rows_are_those_of_a_merge_of_the_series(tmp_path):
+    """Ties across series go by name, a series' samples at one instant keep their order,
+    whole seconds crossed; spooled chunks and the in-memory tail."""
+    rec = ProbeRecorder()
+    rec.spool_to(tmp_path / "spool")
+    rng = np.random.default_rng(3)
+    second = 1_000_000_000  # instants on both sides of whole seconds
+    for step in range(4):
+        lo = (step + 1) * second - 2_500
+        _fill(rec, rng, lo, lo + 5_000)
+        for t in range(lo, lo + 5_000, 700):
+            rec.record("d.state", t, int(rng.integers(0, 5)))
+        if step < 3:
+            rec.flush(lo + 5_000)
+    write_timeseries(SimpleNamespace(probes=rec), tmp_path)
+    text = (tmp_path / "timeseries.csv").read_bytes()
+    assert text == _merged_csv(rec) and text.count(b"\n") > 150

@@ -48,9 +48,15 @@ from harness.scenarios.steps import (
 # Calibration check: (yaw, pitch) of the probe at each touch of the post's top (rad).  A tool
 # offset error e across the tool moves a tilted touch's height by about e sin(pitch) (0.34 e)
 # from the level one, along the tool by e (1 - cos(pitch)) (0.06 e).
-CAL_CHECK_POSES = ((0.0, 0.0), (0.0, 0.35), (1.5708, 0.35))
+CAL_CHECK_POSES = ((0.0, 0.0), (0.0, 0.35), (YAW_RAD, 0.35))
 CAL_CHECK_TOL_M = 1.0e-4          # the heights must agree this well
-CAL_CHECK_CLEARANCE_M = 0.003     # each touch starts this far above the top
+# Each touch starts this far above the top: the guarded move's travel.  A mount error e moves a
+# tilted touch's start by at most e (sin + 1 - cos)(0.35) = 0.40 e, so 2 mm clears errors up
+# to 5 mm (eight times the 0.6 mm the check must catch).
+CAL_CHECK_CLEARANCE_M = 0.002
+# The joint move home after the procedure: the joints' own limits (free space, the tool clear
+# above the bone after the retract).
+HOME_SPEED_FRACTION = 1.0
 
 
 def cavity_plan(cfg: Any, base: Plan) -> Plan:
@@ -92,7 +98,7 @@ class FullScenario(Scenario):
             clear = yield from self.procedure(op)
         except StepFailed:
             pass  # recorded in the events (and the summary): shut down
-        yield from shut_down(op, retreat=not clear)
+        yield from shut_down(op, retreat=not clear, home_speed_fraction=HOME_SPEED_FRACTION)
 
     def procedure(self, op: Operator) -> Generator[simpy.Event, Any, bool]:
         """Pins, registration, calibration check, tool change, milling; returns early (a
@@ -137,7 +143,8 @@ class FullScenario(Scenario):
         spread = calibration_spread_m(op.system)
         ok = spread is not None and spread <= CAL_CHECK_TOL_M
         op.phase(f"calibration_check_{'passed' if ok else 'failed'}")
-        yield from move_to(op, (*start[:2], start[2] + 0.03, 0.0, 0.0), 0.1)
+        # Up and level, keeping the last touch's yaw (the milling's, YAW_RAD): no turn in place
+        yield from move_to(op, (*start[:2], start[2] + 0.03, CAL_CHECK_POSES[-1][0], 0.0), 0.1)
         return ok
 
     @staticmethod

@@ -22,6 +22,13 @@ from harness.scenarios.base import Operator
 from harness.scenarios.steps import failures, move_to, reports, run
 from plant.posed import apply, rotation_zyx
 
+# The lateral check pushes with twice the firmware's default gain for half its time: the same
+# gain x time, so a ball on a flat spot slides as far (about 0.36 mm > suspect 0.3 mm) and a
+# seated one gives as much (1 N / 2e4 N/m shaft: 0.05 mm, time constant 1 / (G k) = 62 ms);
+# T G k = 0.0182 x 8e-4 x 2e4 = 0.29, stable (docs/force-control.md).
+LATERAL_CHECK_GAIN = 8e-4
+LATERAL_CHECK_S = 0.75
+
 
 @dataclass(frozen=True)
 class PinSearch:
@@ -95,7 +102,8 @@ def find_pins(op: Operator, plan: Plan, params: PinSearch
         op.teach()
         yield from op.wait_event("taught", "PC", 2.0)
         op.phase(f"pin{i + 1}_seat")
-        yield from run(op, BallInCone(), 60.0)
+        yield from run(op, BallInCone(lateral_gain=LATERAL_CHECK_GAIN,
+                                      wiggle_s=LATERAL_CHECK_S), 60.0)
         prompt = reports(system, "confirm_seat")[-1]
         accept = params.confirm == "yes" or (params.confirm == "auto" and not prompt["suspect"])
         op.phase(f"pin{i + 1}_{'accepted' if accept else 'refused'}")

@@ -72,16 +72,18 @@ def approach_and_mill(op: Operator, cmd: MillCavity, start_m: tuple[float, float
                        speed_m_s)
 
 
-def shut_down(op: Operator, retreat: bool = True) -> Generator[simpy.Event, Any, None]:
+def shut_down(op: Operator, retreat: bool = True, home_speed_fraction: float = 0.5
+              ) -> Generator[simpy.Event, Any, None]:
     """Up 3 cm first (a guarded move, so a tool left in a socket or against a surface comes
     out along the vertical before any joint move; `retreat=False` when the tool is known to be
-    clear in the air), joint move home, servo off, the operator's stop button.  Moves may be
-    refused (servo off after a fault): power down regardless."""
+    clear in the air), joint move home at `home_speed_fraction` of the joints' limits, servo
+    off, the operator's stop button.  Moves may be refused (servo off after a fault): power
+    down regardless."""
     if retreat:
         op.phase("retreat")
         yield from op.do(GuardedMove((0.0, 0.0, 1.0), 0.01, 20.0, 0.03), 10.0)
     op.phase("home")
-    ev = yield from op.do(MoveJoint(HOME_Q, speed_fraction=0.5), 60.0)
+    ev = yield from op.do(MoveJoint(HOME_Q, speed_fraction=home_speed_fraction), 60.0)
     del ev  # home may be refused (servo off after a fault): power down regardless
     yield from op.do(ServoOff(), 5.0)
     op.phase("power_off")
