@@ -15,7 +15,9 @@ lines in reverse order.  A layer is entered by a ramp, not a plunge: the burr de
 the layer's first line from the level above and then cuts that line again at its level.  (A
 vertical plunge would meet bone with the burr's dead centre along the arm's stiffest
 direction, the worst case for the force loop.)  The path starts `clearance_m` above the
-cavity's top, descends through air to the top, and ends `clearance_m` above it.
+cavity's top, descends through air until the ball stands clear of the top (the centre a burr
+radius above it), ramps along the first line down to the top (the ball's lower half is then
+below the top, in the bone), and ends `clearance_m` above the top.
 """
 
 from __future__ import annotations
@@ -100,7 +102,12 @@ def cut_path(cavity: Cavity, tool_radius_m: float, layer_depth_m: float, stepove
     az = min(a, top - z0)
     rough = _layers((x0 + ax, y0 + ay, z0 + az), (x1 - ax, y1 - ay), top, layer_depth_m,
                     stepover_m)
-    path: list[Point] = [(rough[0][0], rough[0][1], safe), *rough]
+    # Down through air until the ball clears the cavity's top, then along the first line
+    # (from its far end) to the top: the ball meets the bone a little above the top
+    # obliquely, as on every layer's ramp, never by a vertical plunge.
+    far = rough[1][0]
+    entry = min(safe, top + r)
+    path: list[Point] = [(far, rough[0][1], safe), (far, rough[0][1], entry), *rough]
     if a > 0.0:
         # Up through the roughed (empty) core, over to a corner above the bone, then finish.
         path.append((path[-1][0], path[-1][1], top))
