@@ -74,6 +74,23 @@ def test_roughing_leaves_the_allowance_and_the_finish_takes_it_off(allowance, fi
     assert polyline_distance(deep, rough).max() > R + 0.5 * cusp
 
 
+@pytest.mark.parametrize("allowance", [0.0, 0.001])
+def test_path_never_plunges_below_the_cavity_top(allowance):
+    """Every descending segment on which the ball reaches below the cavity's top (where the
+    bone is) is a ramp, at most 1 down for 2 across: a vertical plunge meets the bone along
+    the arm's stiffest axis and drove the force loop into a period-2 oscillation."""
+    path = np.array(cut_path(CAV, R, 0.002, 0.003, 0.004, allowance, 0.0015))
+    top = CAV.hi_m[2]
+    checked = 0
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        drop = a[2] - b[2]
+        if drop > 1e-12 and b[2] - R < top - 1e-12:
+            across = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+            assert drop <= 0.5 * across, (a, b)
+            checked += 1
+    assert checked >= 3
+
+
 def test_path_needs_the_burr_radius_corners():
     with pytest.raises(ValueError, match="corner_radius_m"):
         cut_path(replace(CAV, corner_radius_m=0.004), R, 0.002, 0.002, 0.004)
