@@ -9,8 +9,8 @@ arithmetic is the same operations in the same order, no fast-math, so both give 
 (tests/test_joint_step.py checks it).
 
 `KERNEL` says which one `Plant` uses, chosen by the environment variable ROBODOC_EMU_KERNEL:
-"auto" (the default) compiles the step when numba is installed (`pip install '.[fast]'`) and
-runs the plain step otherwise; "numba" asks for the compiled step (a warning and the plain
+"auto" (the default) compiles the step when numba imports (a run-time dependency) and runs
+the plain step otherwise; "numba" asks for the compiled step (a warning and the plain
 step without numba); "python" forces the plain step.  With numba's on-disk cache
 (`cache=True`) a run pays the import and a cache load, about 1 s of CPU, which the compiled
 step wins back within the reference scenario (docs/performance.md has the figures).
@@ -111,7 +111,7 @@ def _compile(choice: str) -> tuple[Any, str]:
     except ImportError:
         if choice == "numba":
             warnings.warn("ROBODOC_EMU_KERNEL=numba but numba is not installed: the plain "
-                          "joint step runs (pip install '.[fast]')", stacklevel=2)
+                          "joint step runs (pip install numba)", stacklevel=2)
         return joint_step, "python"
     # No fast-math: the compiled step must give the plain step's bits.  cache=True keeps the
     # machine code beside this file (or in numba's user cache) across runs.
