@@ -69,6 +69,8 @@ _FORCE_MAG = {s.name: s for s in cm.message("SP_STATUS").signals}["force_mag"]
 _FORCE_MAG_SCALE = _FORCE_MAG.scale
 _FORCE_MAG_MAX = (1 << _FORCE_MAG.length) - 1
 _TORQUE_SCALE_NM = dm.TORQUE_SCALE_NM
+# DPM force block words per count: three forces, three torques.
+_WORD_SCALE = (_FORCE_SCALE_N,) * 3 + (_TORQUE_SCALE_NM,) * 3
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,11 @@ class SafetyConfig:
 
 def _w16(v: int) -> int:
     return v & 0xFFFF
+
+
+def _sat16(v: int) -> int:
+    """A signed count saturated to +-32767 (the full-scale reading), as its 16-bit word."""
+    return max(-32767, min(32767, v)) & 0xFFFF
 
 
 class SafetyFirmware:
@@ -197,7 +204,7 @@ class SafetyFirmware:
     def on_sample(self, counts: tuple[int, ...]) -> None:
         """A/D conversion complete: 6 signed counts Fx Fy Fz Mx My Mz.
 
-        1 kHz hot path: scaling unrolled, one clock read, one power read, one DPM block read;
+        1 kHz hot path: one clock read, one power read, one DPM block read;
         SP_STATUS and SP_STOP_THRESHOLD are rewritten only when the status word changed
         (SP_HEARTBEAT, the sample counter, is written every sample, as is the force block).
         The PC watchdog, the relay permit and the status word each have one definition
@@ -206,14 +213,10 @@ class SafetyFirmware:
         hal = self.hal
         cfg = self.cfg
         lsb = self._lsb_v
-        g0, g1, g2, g3, g4, g5 = self._gain
-        o0, o1, o2, o3, o4, o5 = self._off
-        n0, n1, n2, n3, n4, n5 = counts
-        f0 = (n0 * lsb - o0) * g0
-        f1 = (n1 * lsb - o1) * g1
-        f2 = (n2 * lsb - o2) * g2
-        f = (f0, f1, f2, (n3 * lsb - o3) * g3, (n4 * lsb - o4) * g4, (n5 * lsb - o5) * g5)
+        f = tuple((n * lsb - o) * g for n, o, g in zip(counts, self._off, self._gain,
+                                                        strict=True))
         self.force = f
+        f0, f1, f2 = f[0], f[1], f[2]
         mag = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
         self.force_mag_n = mag
         self.samples += 1
@@ -272,20 +275,11 @@ class SafetyFirmware:
         if hal.dpm_sem_request(SEM_FORCE):
             seq = self.seq = (self.seq + 1) & 0xFFFF
             t_us = (now // 1000) & 0xFFFF_FFFF
-            fs, ts = _FORCE_SCALE_N, _TORQUE_SCALE_NM
-            r0, r1, r2 = round(f0 / fs), round(f1 / fs), round(f2 / fs)
-            r3, r4, r5 = round(f[3] / ts), round(f[4] / ts), round(f[5] / ts)
             # Seqlock order: trailing copy first, data, leading sequence word last (dpm_map.py).
             hal.dpm_write(FORCE_SEQ_END, [seq])
             hal.dpm_write(FORCE_T_LO, [
-                t_us & 0xFFFF, t_us >> 16,
-                n0 & 0xFFFF, n1 & 0xFFFF, n2 & 0xFFFF, n3 & 0xFFFF, n4 & 0xFFFF, n5 & 0xFFFF,
-                (-32767 if r0 < -32767 else 32767 if r0 > 32767 else r0) & 0xFFFF,
-                (-32767 if r1 < -32767 else 32767 if r1 > 32767 else r1) & 0xFFFF,
-                (-32767 if r2 < -32767 else 32767 if r2 > 32767 else r2) & 0xFFFF,
-                (-32767 if r3 < -32767 else 32767 if r3 > 32767 else r3) & 0xFFFF,
-                (-32767 if r4 < -32767 else 32767 if r4 > 32767 else r4) & 0xFFFF,
-                (-32767 if r5 < -32767 else 32767 if r5 > 32767 else r5) & 0xFFFF])
+                t_us & 0xFFFF, t_us >> 16, *(n & 0xFFFF for n in counts),
+                *(_sat16(round(v / s)) for v, s in zip(f, _WORD_SCALE, strict=True))])
             hal.dpm_write(FORCE_SEQ, [seq])
             hal.dpm_sem_release(SEM_FORCE)
         else:

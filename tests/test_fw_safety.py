@@ -65,6 +65,26 @@ def sample(sp: SafetyFirmware, hal: Hal, fz_n: float, n: int = 1) -> None:
         sp.on_sample(counts_for_force(fz_n))
 
 
+def test_force_words_saturate_at_full_scale() -> None:
+    """A sensor whose scaled reading exceeds the DPM word's range (+-327.67 N, +-32.767 N m)
+    publishes +-32767, never a wrapped word; readings inside the range are rounded."""
+    from dataclasses import replace
+
+    gains = (80.0, 80.0, 80.0, 8.0, 8.0, 8.0)  # a stiff sensor: 800 N at full scale
+    hal = Hal()
+    sp = SafetyFirmware(replace(CFG, force_gain=gains, stop_threshold_n=1000.0), hal)
+    sp.on_reset()
+    counts = (2047, -2048, 100, 2047, -2048, -300)
+    hal.t = 1_000_000
+    sp.on_sample(counts)
+    words = [s16(v) for v in hal.mem[dm.FORCE_FT:dm.FORCE_FT + 6]]
+    scale = (dm.FORCE_SCALE_N,) * 3 + (dm.TORQUE_SCALE_NM,) * 3
+    want = [max(-32767, min(32767, round(n * LSB_V * g / sc)))
+            for n, g, sc in zip(counts, gains, scale, strict=True)]
+    assert want[0] == 32767 and want[1] == -32767 and want[3] == 32767 and want[4] == -32767
+    assert words == want
+
+
 def test_force_block_published_with_seq_time_and_scaling() -> None:
     hal = Hal()
     sp = SafetyFirmware(CFG, hal)
