@@ -68,6 +68,15 @@ def test_bad_fault_spec_is_one_line_exit_2(capsys, tmp_path, spec, needle):
     assert len(err.strip().splitlines()) == 1
 
 
+def test_full_refuses_a_phase_it_never_marks(capsys, tmp_path):
+    """The full procedure declares its phases: a misspelt trigger phase is refused before
+    the run (it would otherwise never fire)."""
+    rc, out, err = run_cli(capsys, "run", "full", "--out", str(tmp_path), "--fault",
+                           "relay.welded@phase=pin2_seet+1")
+    assert rc == 2 and "no phase 'pin2_seet'" in err and "pin2_seat" in err, err
+    assert len(err.strip().splitlines()) == 1
+
+
 def test_time_trigger_and_duration_bound_the_activity():
     system, inj = _system("relay.welded@t=0.2,for=0.1")
     system.run(400_000_000)

@@ -41,6 +41,8 @@ def test_full_procedure_mills_the_planned_cavity_in_a_randomly_placed_femur(k, t
     m = r.metrics
     kinds = [e["kind"] for e in r.events]
     assert kinds.count("pin_found") == 3, m.get("failures")
+    marked = [e["name"] for e in r.events if e["kind"] == "phase"]
+    assert set(marked) <= set(FullScenario.phases), set(marked) - set(FullScenario.phases)
     # Order of the procedure: pins, registration, check, tool change, milling.
     assert (kinds.index("registered") < kinds.index("tool_mounted")
             < kinds.index("tool_changed") < kinds.index("mill_plan"))

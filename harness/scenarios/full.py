@@ -81,6 +81,16 @@ class FullScenario(Scenario):
                "registration, calibration check, tool change, force-controlled milling with "
                "the registration found, power off")
     Params = PinParams
+    # Every phase the script can mark, in the order of a run (fault triggers are checked
+    # against it: a misspelt phase is refused instead of never firing).
+    phases = ("boot", "power_on", "identify_tool",
+              *(f"pin{i}_{step}" for i in (1, 2, 3)
+                for step in ("extender", "socket", "seat", "accepted", "refused")),
+              "register", "stopped_pins_missing",
+              *(f"calibration_check_{k}" for k in range(len(CAL_CHECK_POSES))),
+              "calibration_check_passed", "calibration_check_failed",
+              "stopped_calibration_check", "tool_change", "stopped_tool_change",
+              "approach", "mill", "retract", "retreat", "home", "power_off")
 
     def configure(self, cfg: Any) -> Any:
         # A plan file is read and validated before the run (a bad file: exit 2, not a crash).
