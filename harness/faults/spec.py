@@ -7,6 +7,14 @@ TRIGGER is one of
 followed by an optional `,for=SECONDS`: the fault acts that long, then goes away (default:
 permanent).  Without `@TRIGGER` the fault acts from t = 0.  Example:
 `encoder.offset:axis=z,which=redundant,counts=400@phase=lines+0.5,for=2`.
+
+A scenario that declares its phases (`move`, `jog`, `mill`,
+`contact-hold`, `full`) refuses a phase trigger naming a phase it never marks (exit 2, with
+the list), so a misspelt phase cannot leave a fault silently uninjected.  `full` marks `boot`,
+`power_on`, `identify_tool`, `pinN_extender|socket|seat|accepted|refused` (N = 1-3),
+`register`, `calibration_check_0..2`, `calibration_check_passed|failed`, `tool_change`,
+`approach`, `mill`, `retract`, `retreat`, `home`, `power_off`, and a `stopped_...` phase
+when the procedure stops early.
 """
 
 from __future__ import annotations
