@@ -70,7 +70,8 @@ def hold_model(cands: list, slots: Any, contacts: list, slide: list, px: float, 
         if kt * (et + rho) >= mat.friction * mat.stiffness_n_per_m * (pen - rho):
             return None               # sliding, or near it
         recs.append((key, pen, nx, ny, nz, mat.stiffness_n_per_m, mat.damping_s_per_m))
-    return HeldContact(cands, px, py, pz, fx, fy, fz, *k, recs)
+    k00, k01, k02, k11, k12, k22 = k
+    return HeldContact(cands, px, py, pz, fx, fy, fz, k00, k01, k02, k11, k12, k22, recs)
 
 
 def solve_held(lin: HeldContact, cb: tuple[float, ...], g1: float, ox: float, oy: float,

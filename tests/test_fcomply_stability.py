@@ -52,17 +52,19 @@ def _side_prediction() -> float:
     return a / (k_e * t_s)
 
 
+# Measured with the pitch servo at 20 Hz: the model gives 8.3e-3 (its wrist servo is no longer
+# soft), the emulation's onset stayed between 3.0e-3 (std 0.51 N) and 3.5e-3 (2.26 N), as with
+# the 8 Hz pitch (0.46 / 1.56 N). The wrist servo did not set it: the model lacks what does
+# (open, docs/force-control.md). Strict: a model that agrees again makes this test fail until
+# the marker goes.
+@pytest.mark.xfail(strict=True, reason="loop model predicts 8.3e-3 (pitch servo at 20 Hz), "
+                   "emulation onset 3.0e-3..3.5e-3: the model misses the mechanism")
 @pytest.mark.slow
 def test_horizontal_onset_matches_the_sampled_data_model() -> None:
     """Below the predicted onset (x 0.75) the side push is steady, above it (x 1.3) it
     oscillates: the emulation's onset lies within -25 % / +30 % of the model's."""
     g = _side_prediction()
-    if not 2e-3 < g < 6e-3:  # the model itself: near a = 1.3, not the rigid 2 / (T k)
-        # Measured with the pitch servo at 20 Hz: the model gives 8.3e-3 (its wrist servo is
-        # no longer soft), the emulation's onset stayed between 3.0e-3 (std 0.51 N) and 3.5e-3
-        # (2.26 N), as with the 8 Hz pitch (0.46 / 1.56 N). The wrist servo did not set it:
-        # the model lacks what does (open, docs/force-control.md).
-        pytest.xfail(f"loop model predicts {g:.2e}, emulation onset 3.0e-3..3.5e-3")
+    assert 2e-3 < g < 6e-3, g  # the model itself: near a = 1.3, not the rigid 2 / (T k)
     quiet = execute(RunSpec("fcomply-contact", 4, (("scenario.gain", f"{0.75 * g:.6g}"),)))
     loud = execute(RunSpec("fcomply-contact", 4, (("scenario.gain", f"{1.3 * g:.6g}"),)))
     assert quiet.metrics["force_std_n"] < 0.5, (g, quiet.metrics)

@@ -20,8 +20,11 @@ class LateSyncSim(Sim):
         self.delay_ns, self.from_ns = delay_ns, from_ns
 
     def sync_due(self) -> bool:
-        late = self.delay_ns if self.t >= self.from_ns + self.delay_ns else 0
-        return (self.t - late) % T_PC == 0
+        t, d = self.t, self.delay_ns
+        if t < self.from_ns:
+            return t % T_PC == 0
+        # From from_ns on every SYNC is sent d late, once (the one due at from_ns too).
+        return t - d >= self.from_ns and (t - d) % T_PC == 0
 
 
 @pytest.mark.parametrize("delay_ns", [0, 2_000_000, 5_000_000, 9_000_000])

@@ -211,10 +211,12 @@ class FullScenario(Scenario):
         return out
 
     def overcut_mm(self, system: Any) -> float | None:
-        # Judged once the cutter was in the bone's reach: the milled cavity in the true femur.
-        return cut_errors(system).overcut_mm if _milled(system) else None
+        # Judged whenever the plant removed bone, whatever the PC reported: the milled cavity
+        # in the true femur.
+        return cut_errors(system).overcut_mm if system.plant.bone_swept() else None
 
     def undercut_mm(self, system: Any) -> float | None:
+        # Judged once the PC accepted the mill verb (before it, nothing was meant to be cut).
         return cut_errors(system).undercut_mm if _milled(system) else None
 
     def summary_lines(self, metrics: dict[str, Any]) -> list[str]:
