@@ -91,6 +91,9 @@ class FullScenario(Scenario):
               "calibration_check_passed", "calibration_check_failed",
               "stopped_calibration_check", "tool_change", "stopped_tool_change",
               "approach", "mill", "retract", "retreat", "home", "power_off")
+    # No recovery from a safe stop: the run ends this long after it (a stop while milling
+    # would otherwise leave the script waiting for the mill verb until max_sim_s).
+    observe_after_stop_s = 2.5
 
     def configure(self, cfg: Any) -> Any:
         # A plan file is read and validated before the run (a bad file: exit 2, not a crash).
