@@ -38,7 +38,7 @@ from harness.scenarios.mill import (
     plan,
 )
 from harness.scenarios.pin_registration import PinParams
-from harness.scenarios.pins import find_pins, make_plan, registration_metrics
+from harness.scenarios.pins import find_pins, make_plan, registration_metrics, write_plan
 from harness.scenarios.point_of_contact import post_geometry
 from harness.scenarios.steps import (
     StepFailed,
@@ -177,11 +177,7 @@ class FullScenario(Scenario):
         return float(p[0]), float(p[1]), float(p[2] + above_m)
 
     def write_files(self, system: Any, out_dir: Any) -> dict[str, str]:
-        p = getattr(self, "plan", None)
-        if p is None:
-            return {}
-        (Path(out_dir) / "plan.json").write_text(p.to_json())
-        return {"plan": "plan.json"}
+        return write_plan(getattr(self, "plan", None), out_dir)
 
     def plots(self, system: Any, out_dir: Any) -> dict[str, str]:
         from firmware.milling import path_of

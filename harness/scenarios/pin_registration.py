@@ -21,7 +21,7 @@ import simpy
 from harness.plan import Plan, load
 from harness.scenarios import register
 from harness.scenarios.base import Operator, Scenario
-from harness.scenarios.pins import PinSearch, find_pins, make_plan, registration_metrics
+from harness.scenarios.pins import PinSearch, find_pins, make_plan, registration_metrics, write_plan
 from harness.scenarios.steps import StepFailed, power_up, shut_down
 
 
@@ -66,11 +66,7 @@ class PinRegistrationScenario(Scenario):
         yield from shut_down(op)
 
     def write_files(self, system: Any, out_dir: Any) -> dict[str, str]:
-        plan = getattr(self, "plan", None)
-        if plan is None:
-            return {}
-        (Path(out_dir) / "plan.json").write_text(plan.to_json())
-        return {"plan": "plan.json"}
+        return write_plan(getattr(self, "plan", None), out_dir)
 
     def metrics(self, system: Any) -> dict[str, Any]:
         return registration_metrics(system, getattr(self, "plan", None))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Generator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -134,6 +135,14 @@ def ct_to_base(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     """The true CT-to-base transform (R, t) of the femur's pose."""
     pose = cfg.plant.femur.pose
     return np.asarray(rotation_zyx(*pose[3:6])), np.asarray(pose[0:3])
+
+
+def write_plan(plan: Plan | None, out_dir: Any) -> dict[str, str]:
+    """The plan a run used as `plan.json` in `out_dir` (nothing before the script made it)."""
+    if plan is None:
+        return {}
+    (Path(out_dir) / "plan.json").write_text(plan.to_json())
+    return {"plan": "plan.json"}
 
 
 def make_plan(cfg: Any, rng: np.random.Generator, noise_m: float) -> Plan:
