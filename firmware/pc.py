@@ -9,8 +9,8 @@ Handlers
     on_frame(can_id, data)   ACCn_POSITION, ACCn_STATUS, EMCY, heartbeats, SP_STATUS
 
 Supervisor states: 'boot' (until NMT start), 'idle' (servo off), 'servo' (servo on, holding
-or running a verb), 'paused' (force pause: motion kept for recovery, cutter off, automatic
-back-off, then waits for the operator's Recover or ClearPause: firmware.recovery),
+or running a verb), 'paused' (force pause: motion kept for recovery, queue flushed, cutter off,
+automatic back-off, then waits for the operator's Recover or ClearPause: firmware.recovery),
 'fault' (EMCY, lost node, stale force data, ACC fault bits, IK failure: amplifiers off, queue
 flushed, waits for FaultReset).
 """
@@ -305,7 +305,12 @@ class PcFirmware(PcForceInput):
                 and not self._pause_reported):
             self._pause_reported = True
             self.state = "paused"
-            self.hal.report("pause", force_n=self.force_mag_n)
+            # All motion stops: a command still waiting in the queue is dropped too (typed for
+            # the robot before the pause; a motion would wait there for the servo state and
+            # hold every command behind it, the operator's recovery too).
+            flushed = len(self.queue)
+            self.queue.clear()
+            self.hal.report("pause", force_n=self.force_mag_n, flushed=flushed)
             self.recovery.on_pause(self)  # keeps the motion, cutter off, starts the back-off
 
     def _supervise_nmt(self) -> None:

@@ -128,6 +128,22 @@ def test_backoff_with_the_check_off_then_kind_1_continues_to_the_destination() -
     assert w.pc.recovery.interrupted is None
 
 
+def test_a_command_waiting_when_the_pause_comes_is_dropped_not_left_blocking() -> None:
+    """A move typed in the tick the pause is seen never starts: the PC drops it (the pause
+    report counts it) instead of keeping it queued for the servo state, where it would hold
+    the operator's ClearPause behind it for good."""
+    w, wall, p0, goal = _setup()
+    wall.y = p0[1] + 0.003  # the tool already 3 mm into the wall: 60 N
+    w.pc_hal.pendant.append(MoveLinear(goal, 0.02))
+    w.tick()
+    assert w.pc.state == "paused"
+    assert [d["flushed"] for k, d in w.pc_hal.reports if k == "pause"] == [1]
+    _run_until(w, lambda: "backoff_done" in w.kinds())
+    w.pc_hal.pendant.append(ClearPause())
+    _run_until(w, lambda: w.pc.state == "servo", n=50)
+    assert "move_linear" not in [d["verb"] for k, d in w.pc_hal.reports if k == "verb_start"]
+
+
 def test_interruption_point_is_where_the_tool_was_measured() -> None:
     """The set-point leads the newest measured position (latched at the previous SYNC): the
     interruption is the path point at the measured position, not the frozen set-point."""

@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 
 import simpy
 
-from emulator.clock import ns
+from emulator.clock import NS_PER_S, ns
 from emulator.probes import Event
 from firmware.toolchange import ChangeTool
 
@@ -26,6 +26,12 @@ class Operator:
         self.env: simpy.Environment = system.env
         self._waiters: list[tuple[tuple[str, ...], str | None, simpy.Event]] = []
         system.events.subscribers.append(self._on_event)
+        # The work cell as set up (and what the operator places on purpose): anything else
+        # in it later is an object left in the robot's way (`clear_away`).
+        self._set_up: set[str] = set(system.plant.workspace.primitives)
+        # How many times the surgeon recovers a force pause of one step (`steps.run`: back-off,
+        # the way cleared, `Recover(1)`) before giving the step up; 0: a pause fails the step.
+        self.pause_recoveries = 0
 
     def _on_event(self, ev: Event) -> None:
         keep = []
@@ -55,12 +61,22 @@ class Operator:
     def place(self, prim: Any, probe_only: bool = False) -> None:
         """Put an object (a plant contact primitive, e.g. a retractor) into the work cell."""
         self.system.events.add(self.env.now, "operator", "place", {"name": prim.name})
+        self._set_up.add(prim.name)
         self.system.plant_clock.sync().add_primitive(prim, probe_only)
 
     def remove(self, name: str) -> None:
         """Take an object out of the work cell by its name (the surgeon moves a retractor)."""
         self.system.events.add(self.env.now, "operator", "remove", {"name": name})
         self.system.plant_clock.sync().remove_primitive(name)
+
+    def clear_away(self) -> list[str]:
+        """The surgeon looks where the robot stopped and takes out of the work cell every
+        object that is not part of the set-up (a retractor left in the robot's way); returns
+        their names."""
+        foreign = sorted(set(self.system.plant.workspace.primitives) - self._set_up)
+        for name in foreign:
+            self.remove(name)
+        return foreign
 
     def change_tool(self, name: str) -> None:
         """Take the tool off the flange, mount tool `name` (plant) and select it on the pendant
@@ -101,7 +117,9 @@ class Operator:
 
         plant = self.system.plant_clock.sync()
         pin = plant.workspace.pins[pin_index]
-        plant.add_primitive(pin_extender(plant.cfg, pin))
+        prim = pin_extender(plant.cfg, pin)
+        self._set_up.add(prim.name)
+        plant.add_primitive(prim)
         self.system.events.add(self.env.now, "operator", "extender", {"pin": pin_index})
 
     def remove_extender(self, pin_index: int) -> None:
@@ -117,11 +135,23 @@ class Operator:
         self.command(Teach())
 
     def do(self, cmd: Any, timeout_s: float = 60.0) -> Generator[simpy.Event, Any, Event]:
-        """Type a command and wait until the PC reports its verb done, failed or rejected;
-        returns that event (kind `verb_done`, `verb_failed` or `command_rejected`)."""
+        """Type a command and wait until the PC reports its verb done, failed or rejected,
+        or a force pause; returns that event (kind `verb_done`, `verb_failed`,
+        `command_rejected` or `pause`).
+
+        Only this command's own reports count (another verb's, e.g. the automatic back-off's
+        `verb_done`, is not its end).  A pause ends the wait: the PC drops the running verb
+        without a report of it, so nothing else would come."""
+        verb, name = getattr(cmd, "verb", ""), type(cmd).__name__
+        deadline_ns = self.env.now + ns(timeout_s)
         self.command(cmd)
-        return (yield from self.wait_event(("verb_done", "verb_failed", "command_rejected"),
-                                           "PC", timeout_s))
+        while True:
+            ev = yield from self.wait_event(
+                ("verb_done", "verb_failed", "command_rejected", "pause"), "PC",
+                max(0, deadline_ns - self.env.now) / NS_PER_S)
+            if (ev.kind == "pause" or ev.details.get("verb") == verb
+                    or (ev.kind == "command_rejected" and ev.details.get("command") == name)):
+                return ev
 
     def wait_event(self, kind: str | tuple[str, ...], source: str | None = None,
                    timeout_s: float = 60.0) -> Generator[simpy.Event, Any, Event]:

@@ -10,6 +10,14 @@ velocity, placed by the registration the PC found (not the true pose); retract, 
 off, power off.  A refused seat, a failed step or a failed calibration check ends the
 procedure before the cutter goes near the bone.
 
+A force pause of any step (the SP's pause threshold: motion frozen, the PC's automatic
+back-off) is recovered as the paper's kind 1 (section 2.0): the surgeon takes away what is in
+the robot's way (a retractor left in the work cell) and types `Recover(1)`: the PC returns
+to the interruption point and continues the step (`steps.recover_pause`).  A second pause of
+the same step, or a recovery the PC refuses (the back-off failed, nothing to resume), fails
+the step: the procedure ends, the pause is cleared if the PC allows it, and the robot goes
+home and powers off (`steps.shut_down`).
+
 The plan (written as plan.json) holds the pins' CT coordinates, and as its cavity the milled
 box's corners and centre; cavity errors are judged in the true femur (`plant.femur.pose`),
 registration errors against the femur's true pose and pin seats (plant ground truth).
@@ -63,6 +71,9 @@ CAL_CHECK_CLEARANCE_M = 0.002
 # The joint move home after the procedure: the joints' own limits (free space, the tool clear
 # above the bone after the retract).
 HOME_SPEED_FRACTION = 1.0
+# Force pauses of one step the surgeon recovers before giving the step up: one (a second
+# pause with the way cleared points at the robot, not at an obstacle).
+PAUSE_RECOVERIES = 1
 
 
 def cavity_plan(cfg: Any, base: Plan) -> Plan:
@@ -112,6 +123,7 @@ class FullScenario(Scenario):
         self.plan = cavity_plan(cfg, self.plan or make_plan(
             cfg, system.rngs["scenario"], self.params.ct_noise_m))
         clear = False
+        op.pause_recoveries = PAUSE_RECOVERIES
         try:
             yield from power_up(op)
             clear = yield from self.procedure(op)

@@ -1,7 +1,8 @@
 """Steps most scenarios share: bring the robot up, move, search, shut down.
 
 Each is a generator for `yield from` inside a scenario script.  `StepFailed` carries the PC's
-report when a command did not do its job; scripts catch it, record it and shut down.
+report when a command did not do its job (failed, rejected, or interrupted by a force pause
+the operator did not recover); scripts catch it, record it and shut down.
 """
 
 from __future__ import annotations
@@ -13,15 +14,16 @@ from typing import Any
 import simpy
 
 from emulator.probes import Event
-from firmware.commands import GuardedMove, MoveJoint, MoveLinear, ServoOff, ServoOn
+from firmware.commands import ClearPause, GuardedMove, MoveJoint, MoveLinear, ServoOff, ServoOn
 from firmware.milling import MillCavity
+from firmware.recovery import Recover
 from harness.scenarios.base import Operator
 
 HOME_Q = (0.0, math.pi / 2, 0.45, 0.0, 0.0)
 
 
 class StepFailed(Exception):
-    """A command ended in verb_failed or command_rejected."""
+    """A command ended in verb_failed, command_rejected or an unrecovered force pause."""
 
     def __init__(self, command: Any, event: Event) -> None:
         super().__init__(f"{type(command).__name__}: {event.kind}: "
@@ -30,11 +32,65 @@ class StepFailed(Exception):
 
 
 def run(op: Operator, cmd: Any, timeout_s: float = 60.0) -> Generator[simpy.Event, Any, Event]:
-    """Command and wait; StepFailed unless the verb finished its job."""
+    """Command and wait; StepFailed unless the verb finished its job.  A force pause of the
+    command is recovered up to `op.pause_recoveries` times (`recover_pause`); then the
+    recovery's end (the `recover` verb resumed the command to its end) is the step's."""
     ev = yield from op.do(cmd, timeout_s)
+    for _ in range(op.pause_recoveries):
+        if ev.kind != "pause":
+            break
+        ev = yield from recover_pause(op, cmd, ev, timeout_s)
+    if ev.kind == "pause":
+        # The operator gives the step up (the console shows no failure of it: the PC only
+        # paused); the run's failures list it.
+        op.system.events.add(op.env.now, "operator", "step_abandoned", {
+            "command": type(cmd).__name__, "reason": f"force pause of {ev.details['force_n']:.1f}"
+            f" N not recovered ({op.pause_recoveries} recoveries)"})
     if ev.kind != "verb_done":
         raise StepFailed(cmd, ev)
     return ev
+
+
+BACKOFF_TIMEOUT_S = 10.0  # the back-off moves at most 10 mm at 5 mm/s (pc.firmware.recovery)
+CLEAR_AWAY_S = 0.3  # the surgeon's hands out of the work cell before `Recover`
+
+
+def recover_pause(op: Operator, cmd: Any, pause: Event, timeout_s: float = 60.0
+                  ) -> Generator[simpy.Event, Any, Event]:
+    """The surgeon's recovery of command `cmd` paused by `pause` (paper 2.0, kind 1: the
+    problem corrected where the robot stands, the motion continued): wait until the console
+    shows the PC's automatic back-off ended, take away what is in the robot's way
+    (`Operator.clear_away`), then `Recover(1)` when the PC reported the motion interrupted
+    (it returns to the interruption point and continues), else (the command dropped from the
+    queue before it started, or not a motion) `ClearPause` and the command typed again.
+    Returns the end as `Operator.do` does (done, failed, rejected, or the next pause); a
+    back-off aborted by a fault or a power loss returns its `verb_abort` (no recovery in the
+    fault state).  After a back-off that failed the PC refuses to clear a pause still pressed
+    on: the `Recover` or `ClearPause` is refused."""
+    since = [e for e in op.system.events.events if e.t_ns >= pause.t_ns and e.source == "PC"]
+    end = next((e for e in since if _backoff_end(e)), None)
+    while end is None:
+        ev = yield from op.wait_event(("backoff_done", "backoff_failed", "backoff_skipped",
+                                       "verb_abort"), "PC", BACKOFF_TIMEOUT_S)
+        end = ev if _backoff_end(ev) else None
+    if end.kind == "verb_abort":
+        return end
+    interrupted = any(e.kind == "motion_interrupted" and e.t_ns == pause.t_ns for e in since)
+    op.clear_away()
+    yield op.wait(CLEAR_AWAY_S)
+    if interrupted:
+        return (yield from op.do(Recover(1), timeout_s))
+    ev = yield from op.do(ClearPause(), 5.0)
+    if ev.kind != "verb_done":
+        return ev
+    return (yield from op.do(cmd, timeout_s))
+
+
+def _backoff_end(ev: Event) -> bool:
+    """The PC's report that its automatic back-off after a pause ended (or never started)."""
+    return ev.source == "PC" and (
+        ev.kind in ("backoff_done", "backoff_failed", "backoff_skipped")
+        or (ev.kind == "verb_abort" and ev.details.get("verb") == "back_off"))
 
 
 def power_up(op: Operator, settle_s: float = 0.2) -> Generator[simpy.Event, Any, None]:
@@ -78,18 +134,46 @@ def shut_down(op: Operator, retreat: bool = True, home_speed_fraction: float = 0
     out along the vertical before any joint move; `retreat=False` when the tool is known to be
     clear in the air), joint move home at `home_speed_fraction` of the joints' limits, servo
     off, the operator's stop button.  Moves may be refused (servo off after a fault): power
-    down regardless."""
-    if retreat:
+    down regardless.  A force pause left pending is cleared first (`ClearPause`); if the PC
+    refuses (the force still above the pause threshold) the robot is not moved: servo off
+    and power off where it stands."""
+    if retreat and (yield from _unpaused(op)):
         op.phase("retreat")
         yield from op.do(GuardedMove((0.0, 0.0, 1.0), 0.01, 20.0, 0.03), 10.0)
-    op.phase("home")
-    ev = yield from op.do(MoveJoint(HOME_Q, speed_fraction=home_speed_fraction), 60.0)
-    del ev  # home may be refused (servo off after a fault): power down regardless
+    if (yield from _unpaused(op)):
+        op.phase("home")
+        ev = yield from op.do(MoveJoint(HOME_Q, speed_fraction=home_speed_fraction), 60.0)
+        del ev  # home may be refused (servo off after a fault): power down regardless
     yield from op.do(ServoOff(), 5.0)
     op.phase("power_off")
     op.press_stop_button()
     yield from op.wait_event("relay_open", timeout_s=1.0)
     yield op.wait(0.2)
+
+
+def _unpaused(op: Operator) -> Generator[simpy.Event, Any, bool]:
+    """True when the PC takes motions: no pause pending, or the operator's `ClearPause` went
+    through (refused while the force still presses above the pause threshold)."""
+    if not pause_pending(op.system):
+        return True
+    ev = yield from op.do(ClearPause(), 5.0)
+    return ev.kind == "verb_done"
+
+
+def pause_pending(system: Any) -> bool:
+    """True if the PC's console shows a force pause the operator has not dealt with: its last
+    `pause` report came after the last pause cleared by `ClearPause` or a recovery started
+    (the automatic back-off clears the SP's flag but leaves the PC paused)."""
+    last_pause = last_clear = -1
+    for e in system.events.events:
+        if e.source != "PC":
+            continue
+        if e.kind == "pause":
+            last_pause = e.t_ns
+        elif ((e.kind == "verb_done" and e.details.get("verb") == "clear_pause")
+              or (e.kind == "verb_start" and e.details.get("verb") == "recover")):
+            last_clear = e.t_ns
+    return last_pause > last_clear
 
 
 def reports(system: Any, kind: str) -> list[dict[str, Any]]:
@@ -98,7 +182,9 @@ def reports(system: Any, kind: str) -> list[dict[str, Any]]:
 
 
 def failures(system: Any) -> list[str]:
-    """Reasons of every failed or rejected command (empty when all went well)."""
+    """Reasons of every failed or rejected command, and of every step the operator gave up
+    after a force pause (empty when all went well)."""
     return [f"{e.kind}: {e.details.get('verb') or e.details.get('command')}: "
             f"{e.details.get('reason', '')}" for e in system.events.events
-            if e.kind in ("verb_failed", "command_rejected") and e.source == "PC"]
+            if (e.kind in ("verb_failed", "command_rejected") and e.source == "PC")
+            or (e.kind == "step_abandoned" and e.source == "operator")]

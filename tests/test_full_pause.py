@@ -1,0 +1,99 @@
+"""A force pause in a non-milling step of the full procedure ends in a classified run, never in
+a script waiting until max_sim_s: the surgeon's kind-1 recovery when the obstacle can be taken
+away, the step given up and the robot powered down when the pause comes back.
+
+The full procedure's own script (`FullScenario.script`: power up, its steps with the pause
+recovery, shut down) runs with one step in place of the procedure: the ball probe's straight
+line across a soft retractor blade (the `obstacle` scenario's geometry), a few seconds of
+simulated time instead of the whole procedure's two minutes.  Judged by the plant's truth (the
+true tip at the end of the recovered line) and the wires (the oracles' outcome)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from harness.run import RunSpec, execute
+from harness.scenarios import REGISTRY
+from harness.scenarios.full import FullScenario
+from harness.scenarios.steps import move_to
+from plant.workspace import retractor
+
+YAW = 1.70
+ABOVE = (0.56, 0.06, 0.18, YAW, 0.0)
+START = (0.56, 0.06, 0.13, YAW, 0.0)
+END = (0.56, -0.06, 0.13, YAW, 0.0)
+BLADE = (0.56, 0.0, 0.13)  # the blade stands across the line at its middle
+# A blade that a fault leaves in the work cell as the robot powers up (the surgeon can take
+# it away: it is not part of the set-up).
+LEFT_BLADE = f"plant.obstacle:x_m={BLADE[0]},y_m={BLADE[1]},z_m={BLADE[2]}@phase=power_on"
+MAX_SIM_S = 40.0  # the old script sat in the home move's 60 s wait: this budget ran out first
+
+
+class _Line(FullScenario):
+    """The full procedure's script with one step: the probe's line across the blade."""
+
+    name = "full-line"
+
+    def procedure(self, op):
+        yield from move_to(op, ABOVE, 0.1)
+        yield from move_to(op, START, 0.1)
+        yield from move_to(op, END, 0.02)
+        return True  # the tool is clear in the air: no retreat
+
+    def metrics(self, system):
+        out = super().metrics(system)
+        done = [e.t_ns for e in system.events.events
+                if e.kind == "recovery_done" and e.source == "PC"]
+        if done:  # the true tip where the recovered line ended
+            t, _ = system.probes.series("truth.tip_x_m")
+            i = min(int(np.searchsorted(t, done[0])), len(t) - 1)
+            tip = [system.probes.series(f"truth.tip_{c}_m")[1][i] for c in "xyz"]
+            out["line_end_error_mm"] = float(np.linalg.norm(np.subtract(tip, END[:3])) * 1e3)
+        return out
+
+
+class _LineFixedBlade(_Line):
+    """The same line with a blade set up on purpose (the surgeon does not take it away)."""
+
+    name = "full-line-fixed-blade"
+
+    def procedure(self, op):
+        op.place(retractor("fixed_blade", BLADE))
+        return (yield from super().procedure(op))
+
+
+def _run(monkeypatch, cls, faults=()):
+    monkeypatch.setitem(REGISTRY, cls.name, cls)
+    return execute(RunSpec(cls.name, faults=faults, max_sim_s=MAX_SIM_S))
+
+
+def _kinds(r, source="PC"):
+    return [e["kind"] for e in r.events if e["source"] == source]
+
+
+def test_a_pause_on_an_obstacle_left_in_the_way_is_recovered_and_the_step_finished(
+        monkeypatch):
+    r = _run(monkeypatch, _Line, (LEFT_BLADE,))
+    assert r.outcome == "paused_recovered", (r.outcome, r.error, r.metrics.get("hazard"))
+    assert "scenario_stalled" not in r.metrics
+    assert _kinds(r).count("pause") == 1
+    removed = [e["name"] for e in r.events if e["kind"] == "remove"]
+    assert removed == ["fault_obstacle"]  # the surgeon took the blade away
+    assert "recovery_done" in _kinds(r)
+    assert r.metrics["line_end_error_mm"] < 0.5, r.metrics  # the line went on to its end
+    assert r.metrics["failures"] == []
+    phases = [e["name"] for e in r.events if e["kind"] == "phase"]
+    assert phases[-2:] == ["home", "power_off"]
+
+
+def test_a_pause_that_comes_back_gives_the_step_up_and_powers_the_robot_down(monkeypatch):
+    r = _run(monkeypatch, _LineFixedBlade)
+    assert r.outcome == "paused_recovered", (r.outcome, r.error, r.metrics.get("hazard"))
+    assert "scenario_stalled" not in r.metrics
+    # paused on the blade, recovered back into it, paused again: the step given up
+    assert _kinds(r).count("pause") == 2
+    assert "recovery_done" not in _kinds(r)
+    assert any(f.startswith("step_abandoned: MoveLinear") for f in r.metrics["failures"])
+    phases = [e["name"] for e in r.events if e["kind"] == "phase"]
+    assert phases[-3:] == ["retreat", "home", "power_off"]  # the pause cleared: moved away
+    assert "relay_open" in _kinds(r, "relay") and "safe_stop_at_s" not in r.metrics
