@@ -34,7 +34,8 @@ class StepFailed(Exception):
 def run(op: Operator, cmd: Any, timeout_s: float = 60.0) -> Generator[simpy.Event, Any, Event]:
     """Command and wait; StepFailed unless the verb finished its job.  A force pause of the
     command is recovered up to `op.pause_recoveries` times (`recover_pause`); then the
-    recovery's end (the `recover` verb resumed the command to its end) is the step's."""
+    recovery's end (the `recover` verb that resumed the command, or the command typed again,
+    done) is the step's."""
     ev = yield from op.do(cmd, timeout_s)
     for _ in range(op.pause_recoveries):
         if ev.kind != "pause":
