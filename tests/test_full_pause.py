@@ -62,6 +62,38 @@ class _LineFixedBlade(_Line):
         return (yield from super().procedure(op))
 
 
+# The example campaign's obstacle (examples/campaigns/all-faults.toml) and where its cut path
+# starts; the calibration check leaves the probe above the post, at CHECKED.
+CAMPAIGN_BLADE = "plant.obstacle:x_m=0.559,y_m=0.0,z_m=0.12@phase=power_on"
+PATH_START = (0.561, 0.0, 0.105)
+CHECKED = (0.45, -0.25, 0.1535, np.pi / 2, 0.0)
+
+
+class _ToolChange(_Line):
+    """The procedure's tool change (`FullScenario.tool_change`) 30 mm above the cut path's
+    start where the campaign's blade stands, then the cutter's approach to the start."""
+
+    name = "full-tool-change"
+
+    def procedure(self, op):
+        yield from move_to(op, CHECKED, 0.1)
+        above = (PATH_START[0], PATH_START[1], PATH_START[2] + 0.03)
+        assert (yield from self.tool_change(op, above))
+        op.phase("approach")
+        yield from move_to(op, (*PATH_START, np.pi / 2, 0.0), 0.1)
+        self.approached_ns = op.env.now
+        return True
+
+    def metrics(self, system):
+        out = super().metrics(system)
+        if hasattr(self, "approached_ns"):  # the true tip where the approach ended
+            t, _ = system.probes.series("truth.tip_x_m")
+            i = min(int(np.searchsorted(t, self.approached_ns)), len(t) - 1)
+            tip = [system.probes.series(f"truth.tip_{c}_m")[1][i] for c in "xyz"]
+            out["approach_error_mm"] = float(np.linalg.norm(np.subtract(tip, PATH_START)) * 1e3)
+        return out
+
+
 def _run(monkeypatch, cls, faults=()):
     monkeypatch.setitem(REGISTRY, cls.name, cls)
     return execute(RunSpec(cls.name, faults=faults, max_sim_s=MAX_SIM_S))
@@ -97,3 +129,20 @@ def test_a_pause_that_comes_back_gives_the_step_up_and_powers_the_robot_down(mon
     phases = [e["name"] for e in r.events if e["kind"] == "phase"]
     assert phases[-3:] == ["retreat", "home", "power_off"]  # the pause cleared: moved away
     assert "relay_open" in _kinds(r, "relay") and "safe_stop_at_s" not in r.metrics
+
+
+def test_the_campaigns_approach_paused_as_it_is_picked_up_is_typed_again_and_finished(
+        monkeypatch):
+    """The example campaign's two harness_errors: the probe stops against the blade at the
+    tool-change pose (below the pause threshold), the wider cutter mounted there presses it
+    past it, and the pause comes in the tick the PC picks up the approach move: the PC drops
+    the move (it would wait in the queue for the servo state, holding every command behind
+    it); the surgeon takes the blade away, clears the pause and types the approach again."""
+    r = _run(monkeypatch, _ToolChange, (CAMPAIGN_BLADE,))
+    assert r.outcome == "paused_recovered", (r.outcome, r.error, r.metrics.get("hazard"))
+    pauses = [e for e in r.events if e["kind"] == "pause" and e["source"] == "PC"]
+    assert [p["flushed"] for p in pauses] == [1]  # the approach never started before it
+    commands = [e["command"] for e in r.events if e["kind"] == "command"]
+    assert commands.count("ClearPause") == 1 and "Recover" not in commands
+    assert r.metrics["approach_error_mm"] < 0.5, r.metrics  # the cutter at the path's start
+    assert r.metrics["failures"] == []

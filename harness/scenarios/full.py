@@ -144,13 +144,7 @@ class FullScenario(Scenario):
         if not (yield from self.calibration_check(op)):
             op.phase("stopped_calibration_check")
             return False
-        op.phase("tool_change")
-        yield from move_to(op, (*self.path_start(system, 0.03), YAW_RAD, 0.0),
-                           APPROACH_SPEED_M_S)
-        op.change_tool("cutter")
-        ev = yield from op.wait_event(("verb_done", "verb_failed", "command_rejected"), "PC",
-                                      5.0)
-        if ev.kind != "verb_done":
+        if not (yield from self.tool_change(op, self.path_start(system, 0.03))):
             op.phase("stopped_tool_change")
             return False
         # The mill verb places the path by the PC's registration (ct_pose None); the
@@ -158,6 +152,17 @@ class FullScenario(Scenario):
         yield from approach_and_mill(op, MillCavity(cavity, None, settings, YAW_RAD),
                                      self.path_start(system), APPROACH_SPEED_M_S)
         return True
+
+    def tool_change(self, op: Operator, above_m: tuple[float, float, float]
+                    ) -> Generator[simpy.Event, Any, bool]:
+        """The ball probe to `above_m` (base frame: above the cut path's start), the cutter
+        mounted there and selected on the pendant; True if the PC took the change."""
+        op.phase("tool_change")
+        yield from move_to(op, (*above_m, YAW_RAD, 0.0), APPROACH_SPEED_M_S)
+        op.change_tool("cutter")
+        ev = yield from op.wait_event(("verb_done", "verb_failed", "command_rejected"), "PC",
+                                      5.0)
+        return ev.kind == "verb_done"
 
     def calibration_check(self, op: Operator) -> Generator[simpy.Event, Any, bool]:
         """The post's top touched from above (point of contact, paper 3.1) with the ball
