@@ -3,10 +3,12 @@ a script waiting until max_sim_s: the surgeon's kind-1 recovery when the obstacl
 away, the step given up and the robot powered down when the pause comes back.
 
 The full procedure's own script (`FullScenario.script`: power up, its steps with the pause
-recovery, shut down) runs with one step in place of the procedure: the ball probe's straight
-line across a soft retractor blade (the `obstacle` scenario's geometry), a few seconds of
-simulated time instead of the whole procedure's two minutes.  Judged by the plant's truth (the
-true tip at the end of the recovered line) and the wires (the oracles' outcome)."""
+recovery, shut down) runs with a short procedure in place of the whole one: the ball probe's
+straight line across a soft retractor blade (the `obstacle` scenario's geometry), or the
+procedure's own tool change where the example campaign's blade stands and the cutter's
+approach; about 15 s of simulated time instead of two minutes each.  Judged by the plant's
+truth (the true tip at the end of the recovered motion) and the wires (the oracles' outcome).
+"""
 
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ BLADE = (0.56, 0.0, 0.13)  # the blade stands across the line at its middle
 # A blade that a fault leaves in the work cell as the robot powers up (the surgeon can take
 # it away: it is not part of the set-up).
 LEFT_BLADE = f"plant.obstacle:x_m={BLADE[0]},y_m={BLADE[1]},z_m={BLADE[2]}@phase=power_on"
-MAX_SIM_S = 40.0  # the old script sat in the home move's 60 s wait: this budget ran out first
+MAX_SIM_S = 40.0  # the old script sat in a 60 s wait for a queued move: this ran out first
 
 
 class _Line(FullScenario):
