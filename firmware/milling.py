@@ -13,7 +13,8 @@ rigidly moved path mills the rigidly moved cavity.  The verb
    before it enters bone (there is no tachometer: the ACC reports the commanded speed only);
 3. runs the path's straight segments one after another, each planned as usual
    (`firmware.trajectory.plan_line`, at rest at both ends), evaluated at the warped time of
-   `firmware.timewarp.TimeWarp`: with `fcv` the velocity follows the force, without it the
+   `firmware.timewarp.TimeWarp`: with `fcv` the velocity follows the force, with the gains
+   derived for the stiffness along the segment's direction (`segment_gains`); without it the
    warp is off and the plan runs at the constant feed;
 4. stops the spindle.
 
@@ -33,7 +34,7 @@ from firmware import kinematics as kin
 from firmware.commands import Command
 from firmware.cutpath import Cavity, CtPose, cut_path
 from firmware.registration import Registration
-from firmware.timewarp import TimeWarp, WarpGains, WarpLimits, derive_gains
+from firmware.timewarp import TimeWarp, WarpGains, WarpLimits, derive_gains, stiffness_along
 from firmware.trajectory import Trajectory, plan_line
 from firmware.verbs import Verb, VerbContext, register
 
@@ -44,7 +45,9 @@ class MillSettings:
 
     fcv                       force-controlled velocity (time warp); false: constant feed
     max_force_n               MaxForce of the warp
-    tool_stiffness_n_per_m    stiffness seen at the burr (burr shaft, sensor, arm in series)
+    tool_stiffness_n_per_m    stiffness at the burr along base x, y, z (burr, sensor, servos
+                              and arm in series), as measured in the milling pose: a segment
+                              along d is planned for |K d| (`firmware.timewarp.stiffness_along`)
     v_max_m_s                 requested path speed with fcv (limited by `derive_gains`)
     a_max_m_s2                path acceleration and deceleration
     hardest_bone_n_s_per_m    cutting force per feed rate of the hardest bone, burr fully
@@ -60,7 +63,9 @@ class MillSettings:
 
     fcv: bool = True
     max_force_n: float = 30.0
-    tool_stiffness_n_per_m: float = 1.5e5
+    # Measured at the burr in the milling pose (docs/milling.md), rounded up: the stiffest of
+    # the static and the dynamic values up to half the force loop's rate, per axis.
+    tool_stiffness_n_per_m: tuple[float, float, float] = (5.0e4, 2.5e4, 8.5e5)
     v_max_m_s: float = 0.03
     a_max_m_s2: float = 0.5
     hardest_bone_n_s_per_m: float = 6000.0
@@ -76,7 +81,7 @@ class MillSettings:
     cavity_size_m: tuple[float, float, float] = (0.020, 0.014, 0.010)
 
     def __post_init__(self) -> None:
-        positive = ("max_force_n", "tool_stiffness_n_per_m", "v_max_m_s", "a_max_m_s2",
+        positive = ("max_force_n", "v_max_m_s", "a_max_m_s2",
                     "hardest_bone_n_s_per_m", "spindle_rpm", "burr_radius_m",
                     "layer_depth_m", "stepover_m")
         for name in positive:
@@ -90,6 +95,9 @@ class MillSettings:
             raise ValueError("finish_stepover_m: must be > 0 and not exceed the burr diameter")
         if self.stepover_m > 2.0 * self.burr_radius_m:
             raise ValueError("stepover_m: must not exceed the burr diameter")
+        if len(self.tool_stiffness_n_per_m) != 3 or any(
+                not (k > 0.0 and math.isfinite(k)) for k in self.tool_stiffness_n_per_m):
+            raise ValueError("tool_stiffness_n_per_m: three positive stiffnesses (x, y, z)")
         if any(not s > 0.0 for s in self.cavity_size_m):
             raise ValueError("cavity_size_m: every extent must be > 0")
 
@@ -120,11 +128,13 @@ def path_of(cavity: Cavity, s: MillSettings) -> tuple[tuple[float, float, float]
                     s.finish_allowance_m, s.finish_stepover_m)
 
 
-def plan_gains(s: MillSettings, period_s: float) -> WarpGains:
-    """Path speed, acceleration, R and Q for `s` (the constant feed when fcv is off)."""
+def segment_gains(s: MillSettings, period_s: float,
+                  direction: tuple[float, float, float]) -> WarpGains:
+    """Path speed, acceleration, R and Q of a straight segment along `direction` (base frame):
+    derived for the stiffness along it (the constant feed when fcv is off)."""
     if s.fcv:
-        return derive_gains(WarpLimits(s.max_force_n, s.tool_stiffness_n_per_m, period_s,
-                                       s.v_max_m_s, s.a_max_m_s2))
+        k = stiffness_along(s.tool_stiffness_n_per_m, direction)
+        return derive_gains(WarpLimits(s.max_force_n, k, period_s, s.v_max_m_s, s.a_max_m_s2))
     return WarpGains(v_m_s=s.constant_feed_m_s, a_m_s2=s.a_max_m_s2, r_per_n=0.0,
                      q_n_per_s=math.inf, eps=1.0)
 
@@ -166,17 +176,22 @@ class MillVerb(Verb):
                 if not lo <= q[i] <= hi:
                     self.reason = f"joint {i} limit at {pose[:3]}: {q[i]:.4f}"
                     return False
-        self.gains = plan_gains(s, ctx.dt_s)
-        self.warp = TimeWarp(self.gains, s.max_force_n, ctx.dt_s, enabled=s.fcv)
+        self.from_pose = kin.fk(ctx.q_cmd, ctx.kin)
+        ends = [self.from_pose, *self.poses]
+        self.gains = [segment_gains(s, ctx.dt_s, (b[0] - a[0], b[1] - a[1], b[2] - a[2]))
+                      for a, b in zip(ends, ends[1:], strict=False)]
+        slow = min(self.gains, key=lambda g: g.v_m_s)
+        fast = max(self.gains, key=lambda g: g.v_m_s)
+        self.warp = TimeWarp(self.gains[0], s.max_force_n, ctx.dt_s, enabled=s.fcv)
         self.tare = tuple(ctx.force_n[:3])
         self.spin_left_s = s.spinup_s
         self.segment = -1
         self.tau_s = 0.0
         self.traj: Trajectory | None = None
-        self.from_pose = kin.fk(ctx.q_cmd, ctx.kin)
-        ctx.hal.report("mill_plan", waypoints=len(self.poses), v_m_s=self.gains.v_m_s,
-                       a_m_s2=self.gains.a_m_s2, r_per_n=self.gains.r_per_n,
-                       q_n_per_s=self.gains.q_n_per_s, fcv=s.fcv)
+        # The slowest segment's gains (the stiffest direction met) and the fastest's speed.
+        ctx.hal.report("mill_plan", waypoints=len(self.poses), v_m_s=slow.v_m_s,
+                       a_m_s2=slow.a_m_s2, r_per_n=slow.r_per_n, q_n_per_s=slow.q_n_per_s,
+                       v_fastest_m_s=fast.v_m_s, fcv=s.fcv)
         return True
 
     def _next_segment(self) -> bool:
@@ -185,7 +200,8 @@ class MillVerb(Verb):
         if self.segment >= len(self.poses):
             return False
         start = self.from_pose if self.traj is None else self.traj.goal
-        g = self.gains
+        g = self.gains[self.segment]
+        self.warp.gains = g  # at rest between segments: no velocity step
         self.traj = plan_line(start, self.poses[self.segment], g.v_m_s, g.a_m_s2)
         return True
 

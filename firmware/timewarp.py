@@ -13,6 +13,10 @@ which is never negative (the tool never moves backwards along its path).
 
 R and Q follow from five system parameters (`WarpLimits`), and so do the velocity and
 deceleration the loop may request; `derive_gains` computes them, `docs/milling.md` derives them.
+The stiffness at the tool depends on the direction of motion (the arm is far stiffer along its
+vertical axis than across it): `stiffness_along` gives the one a straight move along a
+direction sees, from the diagonal stiffness in the base frame, so each segment of a path gets
+its own gains.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ class WarpLimits:
     """The five system parameters of the time warp.
 
     max_force_n              MaxForce: the force the cut must not exceed
-    tool_stiffness_n_per_m   stiffness seen at the tool point (tool, sensor and arm in series)
+    tool_stiffness_n_per_m   stiffness seen at the tool point along the motion (tool, sensor,
+                             servos and arm in series; `stiffness_along`)
     period_s                 force update period (the RT loop reads one force block per tick)
     v_max_m_s                the velocity the user asks for along the path
     a_max_m_s2               the deceleration (and acceleration) the robot may use on the path
@@ -87,12 +92,28 @@ def derive_gains(lim: WarpLimits) -> WarpGains:
                      eps=math.exp(-r * lim.max_force_n))
 
 
+def stiffness_along(stiffness_n_per_m: tuple[float, float, float],
+                    direction: tuple[float, float, float]) -> float:
+    """The stiffness k of the derivation for a move along `direction` (any non-zero vector),
+    with the diagonal stiffness (kx, ky, kz) at the tool in the base frame: |K d| for the unit
+    direction d.  Held fast by a rigid obstacle, the tool's commanded point advancing by s along
+    d is resisted by the force K d s, whose magnitude is what the warp reads (docs/milling.md,
+    "A stiffness per direction").  A zero direction gets the stiffest axis."""
+    n = math.sqrt(sum(c * c for c in direction))
+    if n < 1e-12:
+        return max(stiffness_n_per_m)
+    return math.sqrt(sum((k * c / n) ** 2 for k, c in zip(stiffness_n_per_m, direction,
+                                                          strict=True)))
+
+
 class TimeWarp:
     """The warp's state in the RT loop: delay D, the slope-limited force, the warped time.
 
     `step(force_n)` once per period with the force magnitude read this period; it returns the
     increment of the warped time, dt - dD, in [0, dt].  `enabled=False` gives plain time (the
-    constant feed), through the same code path.
+    constant feed), through the same code path.  `gains` may be replaced between two moves
+    (at rest), as the `mill` verb does per segment; D, the limited force and the warped time
+    carry on.
     """
 
     def __init__(self, gains: WarpGains, max_force_n: float, period_s: float,

@@ -11,8 +11,9 @@ from fakehal import FakeBoardHal
 
 from firmware import kinematics as kin
 from firmware.cutpath import Cavity, CtPose, cut_path
-from firmware.milling import MillCavity, MillSettings, MillVerb, path_of, plan_gains
+from firmware.milling import MillCavity, MillSettings, MillVerb, path_of, segment_gains
 from firmware.pc import PcConfig
+from firmware.timewarp import WarpLimits, derive_gains
 
 R = 0.003
 CAV = Cavity((0.0, 0.0, -0.008), (0.016, 0.011, 0.001), R)
@@ -169,8 +170,9 @@ def test_spindle_up_to_speed_before_the_burr_moves_and_off_at_the_end():
 @pytest.mark.parametrize("fcv", [True, False])
 def test_set_points_follow_the_path_forward_within_the_acceleration_limit(fcv):
     """Under a bone-like force (proportional to speed, harder in a slab), the commanded tip
-    stays on the planned polyline, never moves back along it, and its speed changes per
-    tick by at most the acceleration limit (twice with fcv: plan and warp can add)."""
+    stays on the planned polyline, never moves back along it, its speed stays within the
+    speed planned for the segment it is on, and changes per tick by at most the acceleration
+    limit (twice with fcv: plan and warp can add)."""
     s = MillSettings(fcv=fcv, spinup_s=0.0)
     _, pose = start_pose()
     speed = {"v": 0.0, "last": None}
@@ -190,7 +192,7 @@ def test_set_points_follow_the_path_forward_within_the_acceleration_limit(fcv):
     # Progress along the path: the first segment, from the current one on, the set-point
     # lies on.
     lengths = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    prog, k = [], 0
+    prog, on, k = [], [], 0
     for q in p:
         for j in range(k, min(k + 3, len(lengths))):
             seg = path[j + 1] - path[j]
@@ -201,17 +203,59 @@ def test_set_points_follow_the_path_forward_within_the_acceleration_limit(fcv):
         else:
             raise AssertionError(f"set-point {q} is off the path")
         prog.append(lengths[:k].sum() + u * lengths[k])
+        on.append(k)
     assert np.diff(prog).min() >= -1e-9
-    g = plan_gains(s, ctx.dt_s)
+    v_seg = np.array([segment_gains(s, ctx.dt_s, tuple(b - a)).v_m_s
+                      for a, b in zip(path[:-1], path[1:], strict=True)])
     v = np.linalg.norm(np.diff(p, axis=0), axis=1) / ctx.dt_s
-    assert v.max() <= g.v_m_s * (1 + 1e-6)
-    assert np.abs(np.diff(v)).max() <= (2 if fcv else 1) * g.a_m_s2 * ctx.dt_s * 1.01
+    # A tick that crosses a waypoint moves on two segments: the faster one's bound.
+    bound = np.maximum(v_seg[on[:-1]], v_seg[on[1:]])
+    assert (v <= bound * (1 + 1e-6)).all()
+    if fcv:
+        assert v_seg.max() > 5.0 * v_seg.min()  # lateral lines run faster than the descents
+    assert np.abs(np.diff(v)).max() <= (2 if fcv else 1) * s.a_max_m_s2 * ctx.dt_s * 1.01
+
+
+def test_each_segment_is_planned_for_the_stiffness_along_it():
+    """The verb's gains per segment are those derived for |K d| of the segment's direction:
+    a line along x, the slower one along y, the slow vertical descent; the `mill_plan` event
+    reports the slowest (stiffest) segment's gains and the fastest speed.  Setting the
+    stiffness changes them."""
+    s = MillSettings(spinup_s=0.0)
+    target, pose = start_pose()
+    ctx = Ctx(kin.ik(target, PC_CFG.kin, (0.0, 1.2, 0.3, 0.0, 0.0)))
+    verb = MillVerb(MillCavity(CAV, pose, s, math.pi / 2))
+    assert verb.start(ctx), verb.reason
+    ends = [verb.from_pose, *verb.poses]
+    assert len(verb.gains) == len(verb.poses)
+    for g, a, b in zip(verb.gains, ends[:-1], ends[1:], strict=True):
+        d = np.array(b[:3]) - np.array(a[:3])
+        n = float(np.linalg.norm(d))
+        k = (float(np.linalg.norm(np.array(s.tool_stiffness_n_per_m) * d / n)) if n > 1e-12
+             else max(s.tool_stiffness_n_per_m))
+        expect = derive_gains(WarpLimits(s.max_force_n, k, ctx.dt_s, s.v_max_m_s,
+                                         s.a_max_m_s2))
+        assert g == expect
+    kx, ky, kz = s.tool_stiffness_n_per_m
+    along = {axis: derive_gains(WarpLimits(s.max_force_n, k, ctx.dt_s, s.v_max_m_s,
+                                           s.a_max_m_s2)).v_m_s
+             for axis, k in zip("xyz", (kx, ky, kz), strict=True)}
+    assert along["z"] < along["x"] <= along["y"]
+    plan = next(d for kind, d in ctx.hal.reports if kind == "mill_plan")
+    assert plan["v_m_s"] == min(g.v_m_s for g in verb.gains) == pytest.approx(along["z"])
+    assert plan["v_fastest_m_s"] == max(g.v_m_s for g in verb.gains)
+    stiffer = MillVerb(MillCavity(CAV, pose, replace(s, tool_stiffness_n_per_m=(
+        2 * kx, 2 * ky, 2 * kz)), math.pi / 2))
+    assert stiffer.start(ctx)
+    assert all(a.v_m_s <= b.v_m_s for a, b in zip(stiffer.gains, verb.gains, strict=True))
+    assert stiffer.gains[0].v_m_s < verb.gains[0].v_m_s
 
 
 def test_constant_feed_is_for_the_hardest_bone():
     s = MillSettings(fcv=False, max_force_n=30.0, hardest_bone_n_s_per_m=6000.0,
                      feed_margin=0.8)
-    assert plan_gains(s, 0.0182).v_m_s == pytest.approx(0.8 * 30.0 / 6000.0)
+    for d in ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0)):  # whatever the direction
+        assert segment_gains(s, 0.0182, d).v_m_s == pytest.approx(0.8 * 30.0 / 6000.0)
 
 
 def test_unreachable_cavity_is_rejected_before_moving():

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from firmware.timewarp import TimeWarp, WarpLimits, derive_gains
+from firmware.timewarp import TimeWarp, WarpLimits, derive_gains, stiffness_along
 from firmware.trajectory import plan_line
 
 T = 0.0182
@@ -146,6 +146,55 @@ def test_disabled_warp_is_plain_time():
     w = TimeWarp(derive_gains(LIM), LIM.max_force_n, T, enabled=False)
     assert all(w.step(f) == T for f in (0.0, 29.0, 100.0))
     assert w.delay_s == 0.0
+
+
+K_DIAG = (5.0e4, 2.5e4, 8.5e5)  # the mill defaults: soft across the arm, stiff along z
+
+
+def held_fast_forces(direction, k_set, steps=400):
+    """A tool held fast by a rigid obstacle, its commanded point moving along `direction` at the
+    warp's speed: the force vector is K d s for the advance s (diagonal K = K_DIAG), the warp
+    reads its magnitude.  Gains derived for the stiffness `k_set`."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    g = derive_gains(WarpLimits(30.0, k_set, T, 0.03, 0.5))
+    s, out = 0.0, []
+    for _ in range(steps):
+        f = float(np.linalg.norm(np.asarray(K_DIAG) * d * s))
+        s += T * g.v_m_s * (1.0 - math.exp(-g.r_per_n * (30.0 - min(f, 30.0))))
+        out.append(float(np.linalg.norm(np.asarray(K_DIAG) * d * s)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("direction", [(1, 0, 0), (0, -1, 0), (0, 0, -1), (0.986, 0, -0.164),
+                                       (0.6, 0.8, 0), (-0.3, 0.2, 0.93)])
+def test_direction_stiffness_keeps_a_held_tool_at_or_below_max_force(direction):
+    """Gains derived per direction for |K d| bring the force on a tool held fast to MaxForce
+    without passing it, along an axis, a ramp or any slant."""
+    f = held_fast_forces(direction, stiffness_along(K_DIAG, direction))
+    assert f.max() <= 30.0 * (1 + 1e-9)
+    assert f[-1] > 0.99 * 30.0
+
+
+def test_the_lateral_stiffness_alone_overshoots_on_a_ramp():
+    """A ramp of 1 in 6 (a layer's entry) is planned for its lateral stiffness only: the z
+    component it touches makes the force pass MaxForce (the plunge that oscillated)."""
+    ramp = (0.986, 0.0, -0.164)
+    assert held_fast_forces(ramp, K_DIAG[0]).max() > 30.0 * 1.05
+
+
+def test_stiffness_along_is_the_held_force_per_advance():
+    """|K d| for the unit direction, independent of the vector's length; the axes give their
+    own stiffness; no direction, the stiffest."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        d = rng.normal(size=3)
+        u = d / np.linalg.norm(d)
+        expect = float(np.linalg.norm(np.diag(K_DIAG) @ u))
+        assert stiffness_along(K_DIAG, tuple(5.0 * d)) == pytest.approx(expect, rel=1e-12)
+        # Between the projection d^T K d and the stiffest axis.
+        assert float(u @ np.diag(K_DIAG) @ u) <= expect <= max(K_DIAG)
+    assert [stiffness_along(K_DIAG, tuple(e)) for e in np.eye(3)] == list(K_DIAG)
+    assert stiffness_along(K_DIAG, (0.0, 0.0, 0.0)) == max(K_DIAG)
 
 
 def test_limits_reject_nonsense():
