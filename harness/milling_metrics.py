@@ -68,11 +68,11 @@ class CavityErrors:
 
 def cavity_errors(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np.ndarray,
                   bone_hi_m: np.ndarray) -> CavityErrors:
-    """Overcut, undercut and RMS deviation of the swept burr volume (rows x, y, z, r)."""
+    """Overcut, undercut and RMS deviation of the swept burr volume (rows x, y, z, r).  With
+    nothing swept the undercut is the planned cavity's depth in the bone (the whole cavity is
+    left) and the RMS is NaN."""
     swept = np.asarray(swept, dtype=float).reshape(-1, 4)
     lo, hi = np.asarray(bone_lo_m, float), np.asarray(bone_hi_m, float)
-    if len(swept) == 0:
-        return CavityErrors(0.0, float("nan"), float("nan"), 0)
     # Overcut: points on each removal sphere that lie in the bone block, judged by the sdf.
     # A sphere reaches at most sdf(centre) + r outside (the sdf is 1-Lipschitz), so spheres
     # are visited by that bound, and the search stops once no bound beats the worst found.
@@ -94,7 +94,8 @@ def cavity_errors(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m: np
     under = float((-s[uncut]).max()) if uncut.any() else 0.0
     surface = np.abs(s) <= SURFACE_BAND_M
     dev = d[surface] - s[surface]     # where the cut surface lies along the normal
-    rms = float(np.sqrt(np.mean(dev * dev))) if surface.any() else float("nan")
+    rms = (float(np.sqrt(np.mean(dev * dev))) if surface.any() and len(swept)
+           else float("nan"))
     return CavityErrors(max(over, 0.0) * 1e3, under * 1e3, rms * 1e3, len(swept))
 
 
@@ -102,8 +103,8 @@ def deviation_samples(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m
                       bone_hi_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grid samples (GRID_M) of the planned cavity inside the bone, base frame (n, 3), their
     signed distance s from the planned surface and d from the swept volume (m, > 0 where no
-    removal sphere reached).  On the surface (|s| <= SURFACE_BAND_M) the cut surface lies d - s
-    along the normal: positive where bone is left."""
+    removal sphere reached; infinite with none).  On the surface (|s| <= SURFACE_BAND_M) the
+    cut surface lies d - s along the normal: positive where bone is left."""
     swept = np.asarray(swept, dtype=float).reshape(-1, 4)
     lo, hi = np.asarray(bone_lo_m, float), np.asarray(bone_hi_m, float)
     c_lo, c_hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
@@ -115,6 +116,8 @@ def deviation_samples(swept: np.ndarray, cavity: Cavity, pose: CtPose, bone_lo_m
     s = cavity_sdf(cavity, pose, pts)
     keep = s <= SURFACE_BAND_M
     pts, s = pts[keep], s[keep]
+    if len(swept) == 0:
+        return pts, s, np.full(len(s), np.inf)
     dist, idx = cKDTree(swept[:, :3]).query(pts)
     return pts, s, dist - swept[idx, 3]
 
@@ -123,26 +126,36 @@ def path_progress(tip: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Arc length (m) along the polyline `path` of each tip sample, following the samples in
     order: the current segment only ever advances, to the next one when the tip is nearer to
     it.  Where the path turns back on itself (a ramp followed by its line run back) the
-    projection is ambiguous within the tracking error: `reversal_zone` marks those samples."""
+    projection is ambiguous within the tracking error: `reversal_zone` marks those samples.
+
+    Every sample's projection on every segment is computed at once; the walk then needs, per
+    sample, only where a walk from each segment would stop (the first segment from it on whose
+    successor is not nearer), so the sequential part is one table look-up per sample."""
+    tip = np.asarray(tip, dtype=float).reshape(-1, 3)
     seg_a, seg_b = path[:-1], path[1:]
-    lengths = np.linalg.norm(seg_b - seg_a, axis=1)
+    ab = seg_b - seg_a
+    lengths = np.linalg.norm(ab, axis=1)
     start = np.concatenate([[0.0], np.cumsum(lengths)])
-
-    def project(p: np.ndarray, k: int) -> tuple[float, float]:
-        ab = seg_b[k] - seg_a[k]
-        u = float(np.clip((p - seg_a[k]) @ ab / max(float(ab @ ab), 1e-30), 0.0, 1.0))
-        return u, float(np.linalg.norm(seg_a[k] + u * ab - p))
-
+    m = len(seg_a)
     out = np.empty(len(tip))
     k = 0
-    for i, p in enumerate(tip):
-        u, dk = project(p, k)
-        while k + 1 < len(seg_a):
-            u2, d2 = project(p, k + 1)
-            if d2 >= dk:
-                break
-            k, u, dk = k + 1, u2, d2
-        out[i] = start[k] + u * lengths[k]
+    for lo in range(0, len(tip), 4096):  # bounded memory: (chunk, segments) tables
+        p = tip[lo:lo + 4096]
+        u = np.clip(np.einsum("nkj,kj->nk", p[:, None, :] - seg_a[None], ab)
+                    / np.maximum(np.einsum("kj,kj->k", ab, ab), 1e-30), 0.0, 1.0)
+        dist = np.linalg.norm(seg_a[None] + u[..., None] * ab[None] - p[:, None, :], axis=2)
+        # stop[i, j]: a walk at segment j stays there (the next one is not nearer, or none).
+        stop = np.ones_like(dist, dtype=bool)
+        stop[:, :-1] = dist[:, 1:] >= dist[:, :-1]
+        # first[i, j]: the first stopping segment at or after j.
+        idx = np.where(stop, np.arange(m)[None, :], m)
+        first = np.minimum.accumulate(idx[:, ::-1], axis=1)[:, ::-1]
+        ks = np.empty(len(p), dtype=int)
+        for i in range(len(p)):
+            k = int(first[i, k])
+            ks[i] = k
+        rows = np.arange(len(p))
+        out[lo:lo + len(p)] = start[ks] + u[rows, ks] * lengths[ks]
     return out
 
 

@@ -97,3 +97,39 @@ def test_progress_through_a_ramp_and_its_line_run_back():
     assert np.diff(prog)[~zone[1:]].min() >= -1e-12
     assert prog[-1] == pytest.approx(ramp + 0.006, abs=1e-4)
     assert not reversal_zone(pts, np.array([[0, 0, 0], [0.01, 0, 0], [0.01, 0.002, 0]])).any()
+
+
+def reference_progress(tip: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The walk of `path_progress` written as a plain loop: per sample, advance the segment
+    while the next one is nearer, then project on it."""
+    lengths = np.linalg.norm(np.diff(path, axis=0), axis=1)
+
+    def project(p, k):
+        a, ab = path[k], path[k + 1] - path[k]
+        u = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-30), 0.0, 1.0))
+        return u, float(np.linalg.norm(a + u * ab - p))
+
+    out, k = [], 0
+    for p in tip:
+        u, d = project(p, k)
+        while k + 1 < len(lengths):
+            u2, d2 = project(p, k + 1)
+            if d2 >= d:
+                break
+            k, u, d = k + 1, u2, d2
+        out.append(lengths[:k].sum() + u * lengths[k])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("noise_m", [5e-5, 5e-4, 3e-3])
+def test_progress_matches_the_plain_walk_on_a_cut_path(noise_m):
+    """On the cavity's real cut path (ramps, lines run back, contours), tips along it with
+    noise up to the burr's radius, and more samples than one table chunk."""
+    path = np.array([POSE.apply(p) for p in cut_path(CAV, R, 0.002, 0.003, 0.002, 0.001,
+                                                     0.0015)])
+    rng = np.random.default_rng(5)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    s = np.sort(rng.uniform(0.0, arc[-1], 9000))
+    tip = np.column_stack([np.interp(s, arc, path[:, j]) for j in range(3)])
+    tip += rng.normal(0.0, noise_m, tip.shape)
+    assert path_progress(tip, path) == pytest.approx(reference_progress(tip, path), abs=1e-12)

@@ -13,6 +13,7 @@ mills the same path at the constant feed a careful user would pick for the harde
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Generator
 from dataclasses import replace
 from typing import Any
@@ -24,10 +25,8 @@ from firmware.commands import ServoOff
 from firmware.cutpath import Cavity, CtPose
 from firmware.milling import MillCavity, MillSettings, path_of
 from harness.milling_metrics import (
-    GRID_M,
     CavityErrors,
     cavity_errors,
-    cavity_sdf,
     path_progress,
     reversal_zone,
     to_ct,
@@ -131,26 +130,30 @@ class MillScenario(Scenario):
         return cut_errors(system).undercut_mm
 
 
+# One judgement per run: the metrics and both oracle questions ask for it (the plant, while its
+# record of removal spheres has not grown since).
+_JUDGED: weakref.WeakKeyDictionary[Any, tuple[int, CavityErrors]] = weakref.WeakKeyDictionary()
+
+
 def cut_errors(system: Any) -> CavityErrors:
     """The true cavity against the planned one, in the femur's true CT frame (ground truth).
     With nothing removed the undercut is the planned cavity's depth in the bone (not NaN):
     the whole cavity is left."""
+    swept = system.plant.bone_swept()
+    done = _JUDGED.get(system.plant)
+    if done is not None and done[0] == len(swept):
+        return done[1]
     cavity, pose, _s = plan(system.cfg)
     lo, hi = bone_box_ct(system.cfg)
-    swept = swept_ct(system, pose)
-    if len(swept):
-        return cavity_errors(swept, cavity, CtPose(), lo, hi)
-    c_lo, c_hi = np.asarray(cavity.lo_m), np.asarray(cavity.hi_m)
-    axes = [np.arange(c_lo[a] + 0.5 * GRID_M, c_hi[a], GRID_M) for a in range(3)]
-    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    g = g[np.all((g >= lo) & (g <= hi), axis=1)]
-    depth = -cavity_sdf(cavity, CtPose(), g) if len(g) else np.zeros(1)
-    return CavityErrors(0.0, float(max(depth.max(), 0.0)) * 1e3, float("nan"), 0)
+    err = cavity_errors(swept_ct(swept, pose), cavity, CtPose(), lo, hi)
+    _JUDGED[system.plant] = (len(swept), err)
+    return err
 
 
-def swept_ct(system: Any, pose: CtPose) -> np.ndarray:
-    """The plant's removal spheres (x, y, z, r) in the CT frame of the true `pose`."""
-    swept = np.asarray(system.plant.bone_swept(), dtype=float).reshape(-1, 4)
+def swept_ct(record: list[tuple[float, float, float, float]], pose: CtPose) -> np.ndarray:
+    """The plant's removal spheres (`Plant.bone_swept()`: x, y, z, r, base frame) in the CT
+    frame of the true `pose`."""
+    swept = np.asarray(record, dtype=float).reshape(-1, 4)
     return np.column_stack([to_ct(pose, swept[:, :3]), swept[:, 3]])
 
 
@@ -160,7 +163,7 @@ def mill_metrics(system: Any) -> dict[str, Any]:
     cfg = system.cfg
     cavity, pose, s = plan(cfg)
     lo, hi = bone_box_ct(cfg)
-    err = cavity_errors(swept_ct(system, pose), cavity, CtPose(), lo, hi)
+    err = cut_errors(system)
     t_ns, x = system.probes.series("truth.tip_x_m")
     _, y = system.probes.series("truth.tip_y_m")
     _, z = system.probes.series("truth.tip_z_m")
