@@ -109,9 +109,8 @@ def cut_path(cavity: Cavity, tool_radius_m: float, layer_depth_m: float, stepove
     entry = min(safe, top + r)
     path: list[Point] = [(far, rough[0][1], safe), (far, rough[0][1], entry), *rough]
     if a > 0.0:
-        # Up through the roughed (empty) core, over to a corner above the bone, then finish.
-        path.append((path[-1][0], path[-1][1], top))
-        path += _finish((x0, y0, z0), (x1, y1), top, finish_stepover_m)
+        # On at the roughed floor to the finish's first line, then the finish.
+        path += _finish((x0, y0, z0), (x1, y1), top, finish_stepover_m, path[-1][2])
     path.append((path[-1][0], path[-1][1], safe))
     return _drop_repeats(path)
 
@@ -139,23 +138,32 @@ def _layers(lo: Point, hi: tuple[float, float], top: float, layer_depth_m: float
     return path
 
 
-def _finish(lo: Point, hi: tuple[float, float], top: float, step: float) -> list[Point]:
-    """The finishing pass of the centre box lo..hi: wall contours from `top` down to the
-    floor `step` apart in depth, then the floor rastered `step` apart.
+def _finish(lo: Point, hi: tuple[float, float], top: float, step: float,
+            above: float) -> list[Point]:
+    """The finishing pass of the centre box lo..hi, from the roughed floor at `above`: the
+    floor rastered `step` apart, then wall contours `step` apart in depth from the floor up to
+    `top`.  Bottom up, so the burr ends at the top instead of rising through the cavity.
 
-    Each contour starts at the (x0, y0) corner and ramps down along the y0 side to its level
-    (no plunge), so the y0 wall is cut by the ramps; the floor's first line cuts its foot."""
+    The floor's first line (along the y1 side) is entered by a ramp from `above` along it; the
+    raster ends at the (x0, y0) corner.  Each contour runs around at its level from that corner
+    (the x0, y1 and x1 sides) and climbs to the next level along the y0 side, so the y0 wall is
+    cut by those ramps, the last of which ends at (x0, y0, top)."""
     (x0, y0, z0), (x1, y1) = lo, hi
-    path: list[Point] = [(x0, y0, top)]
+    # Listed top down (contours, then the floor from (x0, y0)), then run backwards: the same
+    # segments swept bottom up.
+    down: list[Point] = [(x0, y0, top)]
     for level in _spaced(top, z0, step)[1:]:
-        path += [(x1, y0, level), (x1, y1, level), (x0, y1, level), (x0, y0, level)]
+        down += [(x1, y0, level), (x1, y1, level), (x0, y1, level), (x0, y0, level)]
     xs = (x0, x1)
     for k, y in enumerate(_spaced(y0, y1, step) if y1 - y0 > 1e-12 else [y0]):
-        path += [(xs[k % 2], y, z0), (xs[1 - k % 2], y, z0)]  # zig-zag from (x0, y0)
-    return path
+        down += [(xs[k % 2], y, z0), (xs[1 - k % 2], y, z0)]  # zig-zag from (x0, y0)
+    up = _drop_repeats(down[::-1])
+    far = up[1]    # the far end of the floor's first line (up[0] -> up[1], the y1 side)
+    return [(far[0], far[1], above), *up]
 
 
 def _drop_repeats(path: list[Point]) -> tuple[Point, ...]:
+    """The path without waypoints repeating the one before."""
     out = [path[0]]
     for p in path[1:]:
         if math.dist(p, out[-1]) > 1e-12:

@@ -92,6 +92,24 @@ def test_path_never_plunges_below_the_cavity_top(allowance):
     assert checked >= 3
 
 
+@pytest.mark.parametrize("allowance", [0.0, 0.001])
+def test_vertical_moves_only_above_the_cavity_top(allowance):
+    """Straight up or down is the arm's stiffest direction, the warp's slowest: the path moves
+    vertically only above the cavity's top (the first descent and the last rise, clear of the
+    bone); the finish climbs its contours and ends at the top instead of rising through the
+    cavity."""
+    path = np.array(cut_path(CAV, R, 0.002, 0.003, 0.004, allowance, 0.0015))
+    top = CAV.hi_m[2]
+    d = np.diff(path, axis=0)
+    vertical = np.hypot(d[:, 0], d[:, 1]) < 1e-12
+    assert vertical.sum() >= 2
+    low = np.minimum(path[:-1, 2], path[1:, 2])
+    if allowance > 0.0:
+        assert (low[vertical] >= top - 1e-12).all()
+    else:  # the single roughing path rises from its floor
+        assert (low[vertical][:-1] >= top - 1e-12).all()
+
+
 def test_path_needs_the_burr_radius_corners():
     with pytest.raises(ValueError, match="corner_radius_m"):
         cut_path(replace(CAV, corner_radius_m=0.004), R, 0.002, 0.002, 0.004)
