@@ -82,8 +82,9 @@ def cut_path(cavity: Cavity, tool_radius_m: float, layer_depth_m: float, stepove
     """Burr-centre waypoints (CT frame) milling `cavity` with a ball burr of `tool_radius_m`.
 
     With `finish_allowance_m` > 0 the layers rough the cavity shrunk by that allowance on the
-    walls and the floor; a finishing pass then takes the allowance off: contours around the
-    walls every `finish_stepover_m` of depth, then the floor rastered `finish_stepover_m` apart.
+    walls and the floor; a finishing pass then takes the allowance off, bottom up: the floor
+    rastered `finish_stepover_m` apart, then contours around the walls every
+    `finish_stepover_m` of depth up to the top.
     """
     r = tool_radius_m
     if abs(cavity.corner_radius_m - r) > 1e-9:
