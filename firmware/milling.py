@@ -179,7 +179,7 @@ class MillVerb(Verb):
         self.from_pose = kin.fk(ctx.q_cmd, ctx.kin)
         ends = [self.from_pose, *self.poses]
         self.gains = [segment_gains(s, ctx.dt_s, (b[0] - a[0], b[1] - a[1], b[2] - a[2]))
-                      for a, b in zip(ends, ends[1:], strict=False)]
+                      for a, b in zip(ends[:-1], ends[1:], strict=True)]
         slow = min(self.gains, key=lambda g: g.v_m_s)
         fast = max(self.gains, key=lambda g: g.v_m_s)
         self.warp = TimeWarp(self.gains[0], s.max_force_n, ctx.dt_s, enabled=s.fcv)

@@ -54,6 +54,8 @@ def test_cavity_close_to_plan(both_feeds):
     ("mill.fcv=maybe", "mill.fcv"),
     ("mill.cavity_size_m=0.2,0.01,0.01", "mill.cavity_size_m"),
     ("mill.feed_margin=1.5", "feed_margin"),
+    ("mill.tool_stiffness_n_per_m=1.5e5", "mill.tool_stiffness_n_per_m"),  # x, y, z now
+    ("mill.tool_stiffness_n_per_m=5e4,2.5e4,0", "tool_stiffness_n_per_m"),
 ])
 def test_bad_mill_settings_are_one_line_exit_2(arg, needle, capsys, tmp_path):
     assert main(["run", "mill", "--set", arg, "--out", str(tmp_path)]) == 2
