@@ -7,7 +7,11 @@ import pytest
 from harness.cli import main
 from harness.run import RunSpec, execute
 
-SMALL = ("mill.cavity_size_m", "0.010,0.008,0.007")  # 3 layers, 2 passes: cortex, then core
+# Shallow and long: cortex, then core; lines along x make most of the path.  Vertical travel
+# is the warp's slowest (1.2 mm/s in air, kz), slower than the constant feed's 4 mm/s: a small
+# deep cavity (10 x 8 x 7 mm, as this test used before the stiffness per direction) is milled
+# faster at the constant feed (docs/milling.md, "Milling time: a stiffness per direction").
+SMALL = ("mill.cavity_size_m", "0.020,0.010,0.006")
 # The single roughing path: its passes are 2 mm apart, so progress along the path is defined
 # from the true tip (the finishing pass's contours and floor lines are 1 mm apart, within
 # twice the tracking error: path_progress cannot tell them apart).
