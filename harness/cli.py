@@ -9,6 +9,7 @@ import os
 import sys
 
 from harness.errors import UsageError
+from plant.kernel_env import KernelChoiceError, kernel_choice
 
 # name -> module; the order is the order of `robodoc-emu --help`.
 COMMANDS: dict[str, str] = {
@@ -51,6 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse, dispatch, and turn user errors into one line on stderr with exit code 2."""
+    try:  # read before anything imports the plant, which compiles its step by this setting
+        kernel_choice()
+    except KernelChoiceError as exc:
+        print(f"robodoc-emu: error: {exc}", file=sys.stderr)
+        return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_main", None):

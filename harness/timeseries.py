@@ -6,6 +6,7 @@ Long form because probes live on different clocks (each board samples at its own
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -13,9 +14,10 @@ from typing import Any
 import numpy as np
 
 
-def _lines(chunk: dict[str, tuple[Any, Any]]) -> Iterator[str]:
+def _rows(chunk: dict[str, tuple[Any, Any]]) -> Iterator[tuple[str, str, str]]:
     """The rows of one chunk in time order, ties by probe name, each series in its own order
-    (what one merge of the series by (time, name) gives), as CSV lines."""
+    (what one merge of the series by (time, name) gives): (time in s, probe, value) as the
+    text written."""
     names = sorted(chunk)
     times = [np.asarray(chunk[n][0], dtype=np.int64) for n in names]
     if not times or not sum(len(t) for t in times):
@@ -29,7 +31,7 @@ def _lines(chunk: dict[str, tuple[Any, Any]]) -> Iterator[str]:
     sec, frac = np.divmod(t, 1_000_000_000)
     sec_l, frac_l, key_l = sec.tolist(), frac.tolist(), key.tolist()
     for j in order:
-        yield f"{sec_l[j]}.{frac_l[j]:09d},{names[key_l[j]]},{values[j]}\r\n"
+        yield f"{sec_l[j]}.{frac_l[j]:09d}", names[key_l[j]], values[j]
 
 
 def write_timeseries(system: Any, out_dir: Path, name: str = "timeseries.csv") -> str:
@@ -38,9 +40,13 @@ def write_timeseries(system: Any, out_dir: Path, name: str = "timeseries.csv") -
     Chunk by chunk (`ProbeRecorder.chunks`: every sample of a chunk precedes the next chunk),
     so a long run spooled to disk is written with bounded memory, in the same order as one
     merge of everything.  A chunk is ordered with one numpy sort instead of a merge of
-    per-row tuples (a full procedure writes about a million rows)."""
+    per-row tuples (a full procedure writes about a million rows).  `csv.writer` with its
+    default dialect: CRLF line ends, a field quoted only when it holds a comma, a quote or a
+    line end (no probe name or value does today, so the bytes are those of plain joined
+    lines)."""
     with open(out_dir / name, "w", newline="") as fh:
-        fh.write("t_s,probe,value\r\n")
+        out = csv.writer(fh)
+        out.writerow(("t_s", "probe", "value"))
         for chunk in system.probes.chunks():
-            fh.writelines(_lines(chunk))
+            out.writerows(_rows(chunk))
     return name

@@ -11,17 +11,20 @@ arithmetic is the same operations in the same order, no fast-math, so both give 
 `KERNEL` says which one `Plant` uses, chosen by the environment variable ROBODOC_EMU_KERNEL:
 "auto" (the default) compiles the step when numba imports (a run-time dependency) and runs
 the plain step otherwise; "numba" asks for the compiled step (a warning and the plain
-step without numba); "python" forces the plain step.  With numba's on-disk cache
-(`cache=True`) a run pays the import and a cache load, about 1 s of CPU, which the compiled
-step wins back within the reference scenario (docs/performance.md has the figures).
+step without numba); "python" forces the plain step; any other value is an error
+(`plant.kernel_env.KernelChoiceError`; one line and exit status 2 from the command line).
+The choice is made on the first use of `step` or `KERNEL`, not at import.  With numba's
+on-disk cache (`cache=True`) a run pays the import and a cache load, about 1 s of CPU, which
+the compiled step wins back within the reference scenario (docs/performance.md has the figures).
 """
 
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from typing import Any
+
+from plant.kernel_env import ENV_VAR, kernel_choice
 
 # Layout of the constants vector `c` (one row of 8 per joint, then the arm's own numbers).
 JOINT_STRIDE = 8  # stiffness, damping, inertia, viscous, lower, upper, stop k, stop c
@@ -99,11 +102,7 @@ def joint_step(s: Any, u: Any, e: Any, c: Any, h: float) -> None:
 
 def _compile(choice: str) -> tuple[Any, str]:
     """The step for a ROBODOC_EMU_KERNEL value, and its name ("python" or "numba")."""
-    choice = choice.lower()
-    if choice not in ("auto", "numba", "python"):
-        warnings.warn(f"ROBODOC_EMU_KERNEL={choice!r} is not auto, numba or python: auto",
-                      stacklevel=2)
-        choice = "auto"
+    choice = kernel_choice({ENV_VAR: choice})  # KernelChoiceError for a value naming none
     if choice == "python":
         return joint_step, "python"
     try:
@@ -118,13 +117,27 @@ def _compile(choice: str) -> tuple[Any, str]:
     return numba.njit(cache=True, nogil=True)(joint_step), "numba"
 
 
-step, KERNEL = _compile(os.environ.get("ROBODOC_EMU_KERNEL", "auto"))
+# `step` and `KERNEL` are chosen on first use (module __getattr__ below), not at import: the
+# command line checks the setting first and refuses a bad one in one line
+# (harness/cli.py), which it could not do if importing the plant already raised.
+step: Any
+KERNEL: str
+
+
+def __getattr__(name: str) -> Any:
+    """`step` and `KERNEL`, compiled by ROBODOC_EMU_KERNEL on first access (then plain
+    module attributes)."""
+    if name in ("step", "KERNEL"):
+        global step, KERNEL
+        step, KERNEL = _compile(kernel_choice())
+        return globals()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def vector(n: int) -> Any:
     """A zeroed vector of n floats of the kind `step` takes: a float64 array for the compiled
     kernel, a list for the plain one (plain Python on numpy scalars would be slower still)."""
-    if KERNEL == "numba":
+    if (globals().get("KERNEL") or __getattr__("KERNEL")) == "numba":
         import numpy as np
 
         return np.zeros(n)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -77,3 +78,19 @@ def test_console_entry_point_runs_as_module():
     proc = subprocess.run([sys.executable, "-m", "harness", "scenarios"], capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 0 and "move" in proc.stdout
+
+
+def test_bad_kernel_setting_is_one_line_and_exit_2(monkeypatch, capsys):
+    """ROBODOC_EMU_KERNEL naming no kernel: one line naming the variable and the value, exit
+    2, no traceback; in a fresh interpreter too, where the plant would compile its step at
+    import."""
+    monkeypatch.setenv("ROBODOC_EMU_KERNEL", "fortran")
+    rc, out, err = run_cli(capsys, "scenarios")
+    assert rc == 2 and out == ""
+    assert err == "robodoc-emu: error: ROBODOC_EMU_KERNEL='fortran' is not one of auto, numba, " \
+                  "python\n"
+    proc = subprocess.run([sys.executable, "-m", "harness", "run", "move", "--max-sim-s", "1"],
+                          capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "ROBODOC_EMU_KERNEL": "fortran"})
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.splitlines() == [err.rstrip("\n")]

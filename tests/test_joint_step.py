@@ -15,6 +15,7 @@ import pytest
 
 from plant import PlantConfig, joint_step
 from plant.config import PITCH, Z
+from plant.kernel_env import KernelChoiceError
 
 
 def _consts(cfg: PlantConfig) -> list[float]:
@@ -114,7 +115,7 @@ def test_kernel_choice_is_reported() -> None:
 
 def test_kernel_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     """ROBODOC_EMU_KERNEL: python forces the plain step; auto compiles when numba imports and
-    falls back silently when it does not; numba without numba warns; anything else warns."""
+    falls back silently when it does not; numba without numba warns; anything else is an error."""
     import warnings
 
     assert joint_step._compile("python") == (joint_step.joint_step, "python")
@@ -125,8 +126,8 @@ def test_kernel_setting(monkeypatch: pytest.MonkeyPatch) -> None:
         assert joint_step._compile("auto") == (joint_step.joint_step, "python")
     with pytest.warns(UserWarning, match="numba is not installed"):
         assert joint_step._compile("numba")[1] == "python"
-    with pytest.warns(UserWarning, match="not auto, numba or python"):
-        assert joint_step._compile("fortran")[1] == "python"
+    with pytest.raises(KernelChoiceError, match="ROBODOC_EMU_KERNEL='fortran'"):
+        joint_step._compile("fortran")
     monkeypatch.undo()
     pytest.importorskip("numba")
     step, name = joint_step._compile("auto")

@@ -85,3 +85,18 @@ def test_csv_rows_are_those_of_a_merge_of_the_series(tmp_path):
     write_timeseries(SimpleNamespace(probes=rec), tmp_path)
     text = (tmp_path / "timeseries.csv").read_bytes()
     assert text == _merged_csv(rec) and text.count(b"\n") > 150
+
+
+def test_csv_fields_needing_quotes_read_back(tmp_path):
+    """A probe name holding a comma or a quote is quoted, so a CSV reader gets the rows back
+    (hand-joined lines would have split such a name into extra columns)."""
+    import csv
+
+    rec = ProbeRecorder()
+    rec.record('pc.force,"z"', 1_500_000_000, 2.5)
+    rec.record("acc1.ferr", 1_500_000_000, -1.0)
+    write_timeseries(SimpleNamespace(probes=rec), tmp_path)
+    with (tmp_path / "timeseries.csv").open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows == [["t_s", "probe", "value"], ["1.500000000", "acc1.ferr", "-1.0"],
+                    ["1.500000000", 'pc.force,"z"', "2.5"]]
