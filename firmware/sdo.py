@@ -65,19 +65,21 @@ class SdoServer:
         self.tx_id = SDO_TX_BASE + dictionary.node_id
         self.on_write = on_write
         self.values: dict[tuple[int, int], int | str] = {}
-        self.reset(0x0000, 0xFFFF)
         # PDO images: CAN id -> ((index, sub) per codec output, in signal order)
         self._images: dict[int, tuple[Any, tuple[tuple[int, int], ...]]] = {}
         for p in dictionary.pdos:
             order = sorted(p.message.signals, key=lambda s: s.start)
             keys = tuple((p.image_index, order.index(s) + 1) for s in p.message.signals)
             self._images[p.message.frame_id] = (p.message.codec, keys)
+        self._latest: dict[int, bytes] = {}  # CAN id -> last PDO data, not yet in `values`
+        self.reset(0x0000, 0xFFFF)
         self._transfer: tuple[Any, ...] | None = None
         self.requests = 0
         self.aborts = 0
 
     def reset(self, first: int, last: int) -> None:
         """Power-on values for indices first..last (Reset Communication: 0x1000..0x1FFF)."""
+        self._decode_images()  # a PDO seen before the reset is overwritten by it, as it was
         for o in self.dictionary.objects:
             if first <= o.index <= last:
                 for v in o.subs:
@@ -85,17 +87,31 @@ class SdoServer:
         self._transfer = None
 
     def pdo_image(self, can_id: int, data: bytes) -> None:
-        """Record the contents of a PDO sent or received (its image record)."""
-        image = self._images.get(can_id)
-        if image is not None:
-            codec, keys = image
-            for key, raw in zip(keys, codec.unpack(bytes(data)), strict=True):
-                self.values[key] = raw
+        """Record the contents of a PDO sent or received (its image record).
+
+        The frame is kept as it came and decoded into `values` when something reads them (an
+        SDO request, a reset): a node sends and receives a PDO every SYNC and is asked for its
+        image rarely, so only the last frame of each PDO is ever decoded.
+        """
+        if can_id in self._images:
+            self._latest[can_id] = bytes(data)
+
+    def _decode_images(self) -> None:
+        """Bring the PDO image records in `values` up to the last frame of each PDO."""
+        latest = self._latest
+        if latest:
+            values = self.values
+            for can_id, data in latest.items():
+                codec, keys = self._images[can_id]
+                for key, raw in zip(keys, codec.unpack(data), strict=True):
+                    values[key] = raw
+            latest.clear()
 
     # -- protocol ----------------------------------------------------------------------------
     def handle(self, data: bytes) -> bytes | None:
         """One request (8 bytes) -> the response payload; None for a client's abort."""
         self.requests += 1
+        self._decode_images()
         if len(data) != 8:
             return None  # CiA 301: an SDO frame is always 8 bytes; ignore the malformed one
         ccs = data[0] >> 5
