@@ -6,6 +6,10 @@ of the emulator.  `call_later` schedules a pre-triggered `simpy.Event` exactly w
 `Timeout.__init__`'s checks: the attributes it sets are the ones SimPy 4 gives a triggered
 event (`env`, `callbacks`, `_ok`, `_value`).  pyproject pins `simpy<5` for this reason, and
 tests/test_sched.py checks the ordering against real Timeouts.
+
+`Timer` is the same for a callback that re-arms itself instant after instant (a board's
+timer interrupt): one event, scheduled again each time once SimPy has processed it, instead
+of a new one per instant.
 """
 
 from __future__ import annotations
@@ -29,3 +33,30 @@ def call_later(env: simpy.Environment, delay_ns: int, fn: Callable[[Event], None
     ev._ok = True
     ev._value = value
     env.schedule(ev, priority, delay_ns)
+
+
+class Timer:
+    """`call_later(env, delay_ns, fn)` again and again on one reused event: at most one
+    instant pending (`arm` while one is pending raises), each where `call_later` would put
+    it (same instant, priority and insertion order).  SimPy sets a processed event's
+    callbacks to None; arming puts `fn` back and schedules the event again."""
+
+    __slots__ = ("_ev", "_callbacks", "_schedule")
+
+    def __init__(self, env: simpy.Environment, fn: Callable[[Event], None]) -> None:
+        ev = _new(Event)
+        ev.env = env
+        ev.callbacks = None  # processed: nothing pending
+        ev._ok = True
+        ev._value = None
+        self._ev = ev
+        self._callbacks = [fn]  # SimPy only iterates it: the one list serves every instant
+        self._schedule = env.schedule
+
+    def arm(self, delay_ns: int) -> None:
+        """Run fn `delay_ns` from now (integer nanoseconds, >= 0)."""
+        ev = self._ev
+        if ev.callbacks is not None:
+            raise RuntimeError("Timer.arm: an instant is already pending")
+        ev.callbacks = self._callbacks
+        self._schedule(ev, NORMAL, delay_ns)

@@ -1,4 +1,4 @@
-"""call_later and the hand-built frame messages behave exactly like the library's own."""
+"""call_later, Timer and the hand-built frame messages behave exactly like the library's own."""
 
 import simpy
 
@@ -43,3 +43,62 @@ def test_frame_message_equals_a_constructed_message():
             if slot == "__weakref__":
                 continue
             assert getattr(fast, slot) == getattr(ref, slot), slot
+
+
+
+def _two_chains(use_timer: bool) -> list[tuple[int, str, int]]:
+    """A self-re-arming callback (a Timer, or call_later each time) and a process of
+    Timeouts, at the same delays with ties: the order in which their instants run."""
+    from emulator.sched import Timer
+
+    env = simpy.Environment()
+    order: list[tuple[int, str, int]] = []
+    delays = [3, 0, 2, 2, 0, 1]
+    k = [0]
+
+    def fire(_ev):
+        order.append((env.now, "cb", k[0]))
+        k[0] += 1
+        if k[0] < len(delays):
+            arm(delays[k[0]])
+
+    if use_timer:
+        arm = Timer(env, fire).arm
+    else:
+        def arm(d):
+            call_later(env, d, fire)
+
+    def chain():
+        for j, d in enumerate(reversed(delays)):
+            yield env.timeout(d)
+            order.append((env.now, "timeout", j))
+
+    env.process(chain())
+    arm(delays[0])
+    env.run()
+    return order
+
+
+def test_timer_orders_like_call_later():
+    """A Timer re-armed from its own callback runs its instants where call_later (checked
+    against Timeouts above) puts them, interleaved with Timeouts at equal times."""
+    got, ref = _two_chains(True), _two_chains(False)
+    assert got == ref
+    assert len(got) == 12 and len({t for t, _, _ in got}) < 12  # ties happened
+
+
+def test_timer_one_instant_pending():
+    import pytest
+
+    from emulator.sched import Timer
+
+    env = simpy.Environment()
+    seen = []
+    timer = Timer(env, lambda ev: seen.append(env.now))
+    timer.arm(5)
+    with pytest.raises(RuntimeError, match="already pending"):
+        timer.arm(1)
+    env.run()
+    timer.arm(2)  # processed: free again
+    env.run()
+    assert seen == [5, 7]

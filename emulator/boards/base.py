@@ -11,7 +11,7 @@ import simpy
 from emulator.can.frame import Frame
 from emulator.clock import Oscillator
 from emulator.probes import EventLog, ProbeRecorder
-from emulator.sched import call_later
+from emulator.sched import Timer
 
 
 class Firmware(Protocol):
@@ -96,6 +96,7 @@ class Board:
         self.halted = False  # CPU stopped (crash fault): no handler runs
         self.tick_hooks: list[Callable[[], None]] = []  # run at each oscillator tick (probes)
         self._n = 0
+        self._timer = Timer(env, self._fire)  # the timer interrupt, re-armed every tick
 
     # -- life cycle --------------------------------------------------------------------------
     def start(self, firmware: Firmware) -> None:
@@ -119,7 +120,7 @@ class Board:
 
     def _arm(self) -> None:
         delay = self.tick_time(self._n) - self.env._now
-        call_later(self.env, delay if delay > 0 else 0, self._fire)
+        self._timer.arm(delay if delay > 0 else 0)
 
     def _fire(self, _ev: simpy.Event) -> None:
         self._n += 1
