@@ -160,9 +160,8 @@ class AccFirmware:
     def on_tick(self) -> None:
         """Servo interrupt.
 
-        The hot path of the whole system (1 kHz per card), written flat: both encoder
-        counters come in one HAL call (`read_encoders`), every other HAL method is called at
-        most once per channel, configuration lives in `_Channel` slots, nothing is
+        The hot path of the whole system (1 kHz per card), written flat: every HAL method is
+        called at most once per channel, configuration lives in `_Channel` slots, nothing is
         allocated, and a DAC write is skipped when the counts equal the last ones written (the
         DAC holds them).  Per channel: encoder (the only place the servo's position and
         velocity state is updated), activation, then the spindle's open-loop command or the
@@ -181,12 +180,11 @@ class AccFirmware:
         ref_at = self._ref
         lim = self._dac_lim
         dac = self._dac
-        raws = hal.read_encoders()  # both counters, one HAL call
         i = 0
         for c in self.ch:
             cpu = c.cpu
             if cpu:
-                raw = raws[i]
+                raw = hal.read_encoder(i)
                 c.counts += wrap_delta32(raw, c.last_raw)
                 c.last_raw = raw
                 pos = c.counts / cpu

@@ -45,11 +45,6 @@ class AccHal(BoardHal, Protocol):
     def read_encoder(self, ch: int) -> int:
         """Primary (motor-shaft) encoder counter of channel ch, signed 32-bit, wraps."""
 
-    def read_encoders(self) -> list[int]:
-        """Both channels' counters latched at one instant, in channel order: what
-        `read_encoder(0)`, `read_encoder(1)` read at this instant (the servo interrupt's
-        read, one HAL call per tick)."""
-
     def write_dac(self, ch: int, counts: int) -> None:
         """Amplifier command of channel ch, signed 16-bit DAC counts (full scale +-10 V)."""
 

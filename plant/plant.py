@@ -231,11 +231,6 @@ class Plant(PlantEvents):
         """Primary encoder (motor shaft), quantised to whole quadrature counts."""
         return self._encoders.motor(axis, self._s[10 + axis])
 
-    def motor_encoder_counts_of(self, axes: tuple[int, ...]) -> list[int]:
-        """Primary encoders of several axes at one instant (a servo card reads its channels'
-        counters together), the same counts as `motor_encoder_counts` of each."""
-        return self._encoders.motors(axes, self._s, 10)  # motor positions from _s[10]
-
     def output_encoder_counts(self, axis: int) -> int:
         """Redundant encoder (output shaft), quantised to whole quadrature counts."""
         return self._encoders.output(axis, self._s[axis])

@@ -78,12 +78,6 @@ class Encoders:
         """Primary encoder count of `axis` at motor position motor_q (output units)."""
         return math.floor((motor_q + self._offset[axis]) * self._motor_cpu[axis])
 
-    def motors(self, axes: tuple[int, ...], state: list[float], first: int) -> list[int]:
-        """Primary encoder counts of `axes`, the motor position of axis a at
-        state[first + a]: `motor` of each, in one call."""
-        off, cpu, floor = self._offset, self._motor_cpu, math.floor
-        return [floor((state[first + a] + off[a]) * cpu[a]) for a in axes]
-
     def output(self, axis: int, q: float) -> int:
         """Redundant encoder count of `axis` at output position q."""
         return math.floor((q + self._offset[axis]) * self._output_cpu[axis])

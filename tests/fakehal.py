@@ -35,14 +35,3 @@ class FakeBoardHal:
 
     def probe(self, name: str, value: float) -> None:
         self.probes[name] = value
-
-
-class FakeAccEncoders:
-    """`AccHal.read_encoders` of a fake that defines `read_encoder(ch)`: both counters at
-    the current instant, as the board reads them."""
-
-    def read_encoder(self, ch: int) -> int:
-        raise NotImplementedError
-
-    def read_encoders(self) -> list[int]:
-        return [self.read_encoder(0), self.read_encoder(1)]

@@ -6,7 +6,7 @@ import math
 from dataclasses import replace
 
 import pytest
-from fakehal import FakeAccEncoders, FakeBoardHal
+from fakehal import FakeBoardHal
 
 from firmware import canmatrix as cm
 from firmware.acc import (
@@ -28,7 +28,7 @@ def wrap32(v: int) -> int:
     return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
 
 
-class Sim(FakeAccEncoders, FakeBoardHal):
+class Sim(FakeBoardHal):
     """ACC1 (two rotary joints) on J q'' = Kt V - load, with the PC's SYNC/set-point timing."""
 
     def __init__(self, q0=(0.0, 0.0), enc_offset=0, J=(3.0, 1.0), kt=(20.0, 10.0),
@@ -239,7 +239,7 @@ def test_pdos_only_when_operational() -> None:
     assert pos == pytest.approx((250_000, -125_000), abs=10)  # one count is 7.9 urad
 
 
-class RampHal(FakeAccEncoders, FakeBoardHal):
+class RampHal(FakeBoardHal):
     """An ACC1 whose axes are driven from outside at constant speed (the DAC moves nothing):
     encoder counts = counts_per_ms * t exactly, so the servo's velocity estimate must settle
     to that speed and stay there."""

@@ -47,9 +47,6 @@ class AccBoard(Board):
         self.dac_faults: list[list[Callable[[int], int]]] = [[], []]
         self.dac_counts = [0, 0]
         self._dac_written = [False, False]
-        # Channels with an encoder wired (the spindle's has none: its counter stays 0).
-        self._wired = tuple(ch for ch, a in enumerate(axes) if a < N_JOINTS)
-        self._wired_axes = tuple(axes[ch] for ch in self._wired)
 
     def start(self, firmware) -> None:
         super().start(firmware)
@@ -59,23 +56,10 @@ class AccBoard(Board):
         axis = self.axes[ch]
         if axis >= N_JOINTS:  # the spindle channel has no encoder wired: the counter stays 0
             return 0
-        return self._counter(ch, self._plant.sync().motor_encoder_counts(axis))
-
-    def _counter(self, ch: int, v: int) -> int:
-        """What channel ch's counter register reads for encoder count v: the register
-        fault points, then the 32-bit wrap."""
+        v = self._plant.sync().motor_encoder_counts(axis)
         for f in self.encoder_faults[ch]:
             v = f(v)
         return wrap32(v)
-
-    def read_encoders(self) -> list[int]:
-        """Both counters latched at one instant: `read_encoder` of each channel, with one
-        plant sync and one encoder read of the plant for the card."""
-        got = self._plant.sync().motor_encoder_counts_of(self._wired_axes)
-        out = [0, 0]
-        for ch, v in zip(self._wired, got, strict=True):
-            out[ch] = self._counter(ch, v)
-        return out
 
     def write_dac(self, ch: int, counts: int) -> None:
         top = self._dac_max
