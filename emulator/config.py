@@ -130,7 +130,11 @@ class ServoTuning:
 
     # friction_ff: the Coulomb friction measured at commissioning (the drive effort to creep
     # up minus down, halved), here the drawing's values; docs/firmware.md explains why.
-    theta1: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 1.5, 1.5))
+    # ferr_limit of theta1: commissioned at 1.5 mrad, 3.4 times the worst fault-free following
+    # error of any scenario (docs/firmware.md, "Following-error window"), so that a stuck DAC
+    # trips the ACC before the burr leaves the planned path by 1 mm; the other axes keep
+    # the drawing's windows.
+    theta1: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.0015, 1.5, 1.5))
     theta2: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 2.0, 1.0))
     z: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.003, 0.2, 10.0))
     roll: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0, 0.1))
