@@ -130,13 +130,13 @@ class ServoTuning:
 
     # friction_ff: the Coulomb friction measured at commissioning (the drive effort to creep
     # up minus down, halved), here the drawing's values; docs/firmware.md explains why.
-    # ferr_limit of theta1: commissioned at 1.5 mrad, 3.4 times the worst fault-free following
-    # error of any scenario (docs/firmware.md, "Following-error window"), so that a stuck DAC
-    # trips the ACC before the burr leaves the planned path by 1 mm; the other axes keep
-    # the drawing's windows.
+    # ferr_limit: theta1 1.5 mrad, theta2 2.5 mrad and Z 0.5 mm, commissioned at more than 3
+    # times the worst fault-free following error of any scenario (docs/firmware.md,
+    # "Following-error window"), so that a stuck DAC while milling trips the ACC before the
+    # burr leaves the planned path by 1 mm; roll and pitch keep the drawing's 30 mrad.
     theta1: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.0015, 1.5, 1.5))
-    theta2: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.02, 2.0, 1.0))
-    z: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.003, 0.2, 10.0))
+    theta2: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.0025, 2.0, 1.0))
+    z: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.0005, 0.2, 10.0))
     roll: AxisTuning = field(default_factory=lambda: AxisTuning(8.0, 1.0, 0.03, 3.0, 0.1))
     # pitch at 20 Hz: commissioned for the moment of the cutting force on its light inertia
     # (docs/firmware.md, "Commissioning values"); at 8 Hz it yielded 4.6 times the structure.
