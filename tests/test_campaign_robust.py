@@ -72,15 +72,22 @@ def _lines_now(path: Path) -> int:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_killed_campaign_resumes_to_the_uninterrupted_results(campaign_file, reference,
                                                              tmp_path, sig):
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(campaign_file),
-                             "--out", str(out), "--workers", "2", "--no-progress"],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 300
-    while _lines_now(out / RESULTS) < 2 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
+    # On a loaded machine this process can be descheduled while the workers finish every run,
+    # so the signal may come after the last result (or after the campaign ended, exit 0):
+    # that attempt interrupted nothing and is started again in a fresh directory.
+    for attempt in range(3):
+        out = tmp_path / f"out{attempt}"
+        proc = subprocess.Popen([sys.executable, "-m", "harness", "campaign",
+                                 str(campaign_file), "--out", str(out), "--workers", "2",
+                                 "--no-progress"],
+                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 300
+        while _lines_now(out / RESULTS) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        if proc.returncode != 0 and _lines_now(out / RESULTS) < len(reference):
+            break
     assert proc.returncode == (130 if sig == signal.SIGINT else -signal.SIGKILL), err
     if sig == signal.SIGINT:
         assert b"Traceback" not in err
