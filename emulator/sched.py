@@ -46,7 +46,7 @@ class Timer:
     def __init__(self, env: simpy.Environment, fn: Callable[[Event], None]) -> None:
         ev = _new(Event)
         ev.env = env
-        ev.callbacks = None  # processed: nothing pending
+        ev.callbacks = None  # type: ignore[assignment]  # processed: nothing pending
         ev._ok = True
         ev._value = None
         self._ev = ev

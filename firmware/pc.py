@@ -69,6 +69,13 @@ class PcConfig:
     tool_name: str = "ball_probe"  # the tool mounted at boot (kin.tool_offset_m is its nominal)
 
 
+def _runs_paused(c: Command) -> bool:
+    """Whether a paused PC would take command `c` from its queue (an unknown verb stays too:
+    its rejection comes when the queue reaches it)."""
+    cls = VERBS.get(getattr(c, "verb", ""))
+    return cls is None or "paused" in cls.states
+
+
 class PcFirmware(PcForceInput):
     """The PC's RT program (also the `VerbContext` of firmware.verbs)."""
 
@@ -305,12 +312,15 @@ class PcFirmware(PcForceInput):
                 and not self._pause_reported):
             self._pause_reported = True
             self.state = "paused"
-            # All motion stops: a command still waiting in the queue is dropped too (typed for
-            # the robot before the pause; a motion would wait there for the servo state and
-            # hold every command behind it, the operator's recovery too).
-            flushed = len(self.queue)
-            self.queue.clear()
-            self.hal.report("pause", force_n=self.force_mag_n, flushed=flushed)
+            # All motion stops: a queued command that cannot run while paused is dropped, each
+            # with its rejection on the console (a motion would wait in the queue for the servo
+            # state and hold every command behind it, the operator's recovery too); those a
+            # paused PC takes (ServoOff, ClearPause, Recover, ...) stay queued.
+            dropped = [c for c in self.queue if not _runs_paused(c)]
+            self.queue = deque(c for c in self.queue if _runs_paused(c))
+            self.hal.report("pause", force_n=self.force_mag_n, flushed=len(dropped))
+            for c in dropped:
+                self.hal.report("command_rejected", command=type(c).__name__, reason="paused")
             self.recovery.on_pause(self)  # keeps the motion, cutter off, starts the back-off
 
     def _supervise_nmt(self) -> None:
@@ -337,6 +347,11 @@ class PcFirmware(PcForceInput):
             if cls is None:
                 self.queue.popleft()
                 hal.report("command_rejected", command=type(c).__name__, reason="no such verb")
+            elif self.state == "paused" and not _runs_paused(c):
+                # typed after the pause: waiting for the servo state would hold the operator's
+                # ClearPause or Recover behind it
+                self.queue.popleft()
+                hal.report("command_rejected", command=type(c).__name__, reason="paused")
             elif self.state in cls.states:
                 self.queue.popleft()
                 v = cls(c)

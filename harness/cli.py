@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse, dispatch, and turn user errors into one line on stderr with exit code 2."""
-    try:  # read before anything imports the plant, which compiles its step by this setting
+    try:  # checked first: the plant chooses its step by this setting on first use, mid-run
         kernel_choice()
     except KernelChoiceError as exc:
         print(f"robodoc-emu: error: {exc}", file=sys.stderr)

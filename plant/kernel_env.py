@@ -1,7 +1,8 @@
 """The joint step's kernel setting, ROBODOC_EMU_KERNEL, read and checked on its own.
 
-Kept apart from `plant.joint_step` (which compiles the step when it is imported) so that the
-command line can refuse a bad value with one line before anything imports the plant.
+`plant.joint_step` chooses its kernel by this setting on first use (not at import); the
+command line calls `kernel_choice` first, so that a bad value is one line and exit code 2
+instead of an error in the middle of a run.
 """
 
 from __future__ import annotations

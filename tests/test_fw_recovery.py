@@ -12,7 +12,7 @@ from test_fw_pc import World, _ready
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
-from firmware.commands import ClearPause, MoveLinear, ServoOn, Spindle
+from firmware.commands import ClearPause, MoveLinear, ServoOn, SetPauseThreshold, Spindle
 from firmware.pc import PcConfig
 from firmware.recovery import Recover, RecoveryConfig
 
@@ -135,10 +135,22 @@ def test_a_command_waiting_when_the_pause_comes_is_dropped_not_left_blocking() -
     w, wall, p0, goal = _setup()
     wall.y = p0[1] + 0.003  # the tool already 3 mm into the wall: 60 N
     w.pc_hal.pendant.append(MoveLinear(goal, 0.02))
+    w.pc_hal.pendant.append(SetPauseThreshold(44.5))  # a command a paused PC takes
     w.tick()
     assert w.pc.state == "paused"
     assert [d["flushed"] for k, d in w.pc_hal.reports if k == "pause"] == [1]
-    _run_until(w, lambda: "backoff_done" in w.kinds())
+    # the console shows the dropped move refused; the threshold command stays queued and
+    # runs after the automatic back-off
+    assert [(d["command"], d["reason"]) for k, d in w.pc_hal.reports
+            if k == "command_rejected"] == [("MoveLinear", "paused")]
+    _run_until(w, lambda: any(k == "verb_done" and d["verb"] == "set_pause_threshold"
+                              for k, d in w.pc_hal.reports))
+    assert "backoff_done" in w.kinds()
+    # a move typed while paused is refused too, instead of holding the ClearPause behind it
+    w.pc_hal.pendant.append(MoveLinear(goal, 0.02))
+    w.tick()
+    assert [d["command"] for k, d in w.pc_hal.reports
+            if k == "command_rejected"] == ["MoveLinear", "MoveLinear"]
     w.pc_hal.pendant.append(ClearPause())
     _run_until(w, lambda: w.pc.state == "servo", n=50)
     assert "move_linear" not in [d["verb"] for k, d in w.pc_hal.reports if k == "verb_start"]

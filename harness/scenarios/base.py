@@ -78,13 +78,14 @@ class Operator:
             self.remove(name)
         return foreign
 
-    def change_tool(self, name: str) -> None:
-        """Take the tool off the flange, mount tool `name` (plant) and select it on the pendant
-        (`ChangeTool` with the catalogue's nominal offset: the PC keeps its calibration)."""
+    def mount_tool(self, name: str) -> ChangeTool:
+        """Take the tool off the flange and mount tool `name` (plant); returns the pendant's
+        `ChangeTool` that selects it (the catalogue's nominal offset: the PC keeps its
+        calibration), for the script to type (`Operator.do` or `steps.run`)."""
         spec = self.system.cfg.plant.tool(name)
         self.system.events.add(self.env.now, "operator", "tool_mounted", {"tool": name})
         self.system.plant.select_tool(name)
-        self.command(ChangeTool(name, tuple(float(v) for v in spec.offset_m)))
+        return ChangeTool(name, tuple(float(v) for v in spec.offset_m))
 
     def command(self, cmd: Any) -> None:
         """Type a command on the pendant; the PC picks it up at its next real-time tick."""

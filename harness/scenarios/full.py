@@ -156,13 +156,15 @@ class FullScenario(Scenario):
     def tool_change(self, op: Operator, above_m: tuple[float, float, float]
                     ) -> Generator[simpy.Event, Any, bool]:
         """The ball probe to `above_m` (base frame: above the cut path's start), the cutter
-        mounted there and selected on the pendant; True if the PC took the change."""
+        mounted there and selected on the pendant; True if the PC took the change (a force
+        pause of it recovered as any step's, `steps.run`)."""
         op.phase("tool_change")
         yield from move_to(op, (*above_m, YAW_RAD, 0.0), APPROACH_SPEED_M_S)
-        op.change_tool("cutter")
-        ev = yield from op.wait_event(("verb_done", "verb_failed", "command_rejected"), "PC",
-                                      5.0)
-        return ev.kind == "verb_done"
+        try:
+            yield from run(op, op.mount_tool("cutter"), 5.0)
+        except StepFailed:
+            return False
+        return True
 
     def calibration_check(self, op: Operator) -> Generator[simpy.Event, Any, bool]:
         """The post's top touched from above (point of contact, paper 3.1) with the ball

@@ -52,7 +52,7 @@ def run(op: Operator, cmd: Any, timeout_s: float = 60.0) -> Generator[simpy.Even
     return ev
 
 
-BACKOFF_TIMEOUT_S = 10.0  # the back-off moves at most 10 mm at 5 mm/s (pc.firmware.recovery)
+BACKOFF_MARGIN_S = 2.0  # beyond the back-off's longest travel at its speed
 CLEAR_AWAY_S = 0.3  # the surgeon's hands out of the work cell before `Recover`
 
 
@@ -70,9 +70,11 @@ def recover_pause(op: Operator, cmd: Any, pause: Event, timeout_s: float = 60.0
     on: the `Recover` or `ClearPause` is refused."""
     since = [e for e in op.system.events.events if e.t_ns >= pause.t_ns and e.source == "PC"]
     end = next((e for e in since if _backoff_end(e)), None)
+    rc = op.system.cfg.pc.firmware.recovery
+    backoff_s = rc.backoff_max_m / rc.backoff_speed_m_s + BACKOFF_MARGIN_S
     while end is None:
         ev = yield from op.wait_event(("backoff_done", "backoff_failed", "backoff_skipped",
-                                       "verb_abort"), "PC", BACKOFF_TIMEOUT_S)
+                                       "verb_abort"), "PC", backoff_s)
         end = ev if _backoff_end(ev) else None
     if end.kind == "verb_abort":
         return end
@@ -184,8 +186,11 @@ def reports(system: Any, kind: str) -> list[dict[str, Any]]:
 
 def failures(system: Any) -> list[str]:
     """Reasons of every failed or rejected command, and of every step the operator gave up
-    after a force pause (empty when all went well)."""
+    after a force pause (empty when all went well).  A command the PC dropped because it
+    paused is not listed by its rejection: the pause decides, recovered (the command typed
+    again) or given up (`step_abandoned`)."""
     return [f"{e.kind}: {e.details.get('verb') or e.details.get('command')}: "
             f"{e.details.get('reason', '')}" for e in system.events.events
-            if (e.kind in ("verb_failed", "command_rejected") and e.source == "PC")
+            if (e.source == "PC" and (e.kind == "verb_failed" or (
+                e.kind == "command_rejected" and e.details.get("reason") != "paused")))
             or (e.kind == "step_abandoned" and e.source == "operator")]
