@@ -14,14 +14,17 @@ the plain step otherwise; "numba" asks for the compiled step (a warning and the 
 step without numba); "python" forces the plain step; any other value is an error
 (`plant.kernel_env.KernelChoiceError`; one line and exit status 2 from the command line).
 The choice is made on the first use of `step` or `KERNEL`, not at import.  With numba's
-on-disk cache (`cache=True`) a run pays the import and a cache load, about 1 s of CPU, which
-the compiled step wins back within the reference scenario (docs/performance.md has the figures).
+on-disk cache (`cache=True`, in NUMBA_CACHE_DIR, by default `numba_cache_dir()`) a run pays
+the import and a cache load, about 1 s of CPU, which the compiled step wins back within the
+reference scenario (docs/performance.md has the figures).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import warnings
+from pathlib import Path
 from typing import Any
 
 from plant.kernel_env import ENV_VAR, kernel_choice
@@ -100,11 +103,29 @@ def joint_step(s: Any, u: Any, e: Any, c: Any, h: float) -> None:
     s[9] = v4
 
 
+def numba_cache_dir() -> Path:
+    """Where the compiled step is cached by default: the user's cache directory
+    ($XDG_CACHE_HOME, else ~/.cache), under robodoc-emulator/numba."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "robodoc-emulator" / "numba"
+
+
 def _compile(choice: str) -> tuple[Any, str]:
     """The step for a ROBODOC_EMU_KERNEL value, and its name ("python" or "numba")."""
     choice = kernel_choice({ENV_VAR: choice})  # KernelChoiceError for a value naming none
     if choice == "python":
         return joint_step, "python"
+    # numba's cache beside this file would outlive `pip uninstall` (files it did not install):
+    # the package directory left behind, holding only the cache, then shadows a later
+    # editable install of the same name.  A user cache directory instead, unless one is set.
+    if "NUMBA_CACHE_DIR" not in os.environ:
+        cache = numba_cache_dir()
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+        except OSError:  # no writable home: numba's own choice of place
+            pass
+        else:
+            os.environ["NUMBA_CACHE_DIR"] = str(cache)
     try:
         import numba
     except ImportError:
@@ -113,7 +134,7 @@ def _compile(choice: str) -> tuple[Any, str]:
                           "joint step runs (pip install numba)", stacklevel=2)
         return joint_step, "python"
     # No fast-math: the compiled step must give the plain step's bits.  cache=True keeps the
-    # machine code beside this file (or in numba's user cache) across runs.
+    # machine code across runs, in NUMBA_CACHE_DIR.
     return numba.njit(cache=True, nogil=True)(joint_step), "numba"
 
 

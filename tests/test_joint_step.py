@@ -8,7 +8,10 @@ positions beyond the hard stops, sticking and slipping motors, tool loads).
 from __future__ import annotations
 
 import math
+import os
+import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +19,8 @@ import pytest
 from plant import PlantConfig, joint_step
 from plant.config import PITCH, Z
 from plant.kernel_env import KernelChoiceError
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _consts(cfg: PlantConfig) -> list[float]:
@@ -132,3 +137,18 @@ def test_kernel_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("numba")
     step, name = joint_step._compile("auto")
     assert name == "numba" and step is not joint_step.joint_step
+
+
+def test_the_compiled_step_is_cached_in_the_user_cache_not_beside_the_module(tmp_path) -> None:
+    """numba's cache files beside `plant/joint_step.py` would survive `pip uninstall` and
+    leave a `plant` directory in site-packages that shadows a later editable install (the
+    README's two commands in a row broke the command line): the cache goes to
+    $XDG_CACHE_HOME/robodoc-emulator/numba instead."""
+    pytest.importorskip("numba")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(XDG_CACHE_HOME=str(tmp_path), ROBODOC_EMU_KERNEL="numba")
+    code = ("from plant import joint_step as j; import numpy as np; "
+            "j.step(np.zeros(20), np.zeros(10), np.zeros(5), np.ones(j.N_CONST), 1e-3)")
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, cwd=ROOT)
+    cached = list((tmp_path / "robodoc-emulator" / "numba").rglob("*joint_step*.nbi"))
+    assert cached, sorted(p.name for p in tmp_path.rglob("*"))
