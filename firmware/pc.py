@@ -316,11 +316,14 @@ class PcFirmware(PcForceInput):
             # with its rejection on the console (a motion would wait in the queue for the servo
             # state and hold every command behind it, the operator's recovery too); those a
             # paused PC takes (ServoOff, ClearPause, Recover, ...) stay queued.
-            dropped = [c for c in self.queue if not _runs_paused(c)]
-            self.queue = deque(c for c in self.queue if _runs_paused(c))
+            kept: deque[Command] = deque()
+            dropped: list[Command] = []
+            for c in self.queue:
+                (kept if _runs_paused(c) else dropped).append(c)
+            self.queue = kept
             self.hal.report("pause", force_n=self.force_mag_n, flushed=len(dropped))
             for c in dropped:
-                self.hal.report("command_rejected", command=type(c).__name__, reason="paused")
+                self._reject(c, "paused")
             self.recovery.on_pause(self)  # keeps the motion, cutter off, starts the back-off
 
     def _supervise_nmt(self) -> None:
@@ -338,6 +341,10 @@ class PcFirmware(PcForceInput):
             if state == cm.STATE_BOOTUP:
                 self.master.restart(node, "rebooted")
 
+    def _reject(self, c: Command, reason: str) -> None:
+        """The console's refusal of command `c` (`command_rejected`)."""
+        self.hal.report("command_rejected", command=type(c).__name__, reason=reason)
+
     def _run_verb(self) -> None:
         hal = self.hal
         self.q_next = self.q_cmd if self.servo_on else self.q_meas
@@ -346,23 +353,22 @@ class PcFirmware(PcForceInput):
             cls = VERBS.get(getattr(c, "verb", ""))
             if cls is None:
                 self.queue.popleft()
-                hal.report("command_rejected", command=type(c).__name__, reason="no such verb")
+                self._reject(c, "no such verb")
             elif self.state == "paused" and not _runs_paused(c):
                 # typed after the pause: waiting for the servo state would hold the operator's
                 # ClearPause or Recover behind it
                 self.queue.popleft()
-                hal.report("command_rejected", command=type(c).__name__, reason="paused")
+                self._reject(c, "paused")
             elif self.state in cls.states:
                 self.queue.popleft()
                 v = cls(c)
                 if cls.needs_servo and not self.servo_on:
-                    hal.report("command_rejected", command=type(c).__name__,
-                               reason="servo off")
+                    self._reject(c, "servo off")
                 elif v.start(self):
                     self.verb = v
                     hal.report("verb_start", verb=v.name, command=repr(c))
                 else:
-                    hal.report("command_rejected", command=type(c).__name__, reason=v.reason)
+                    self._reject(c, v.reason)
         if self.verb is not None:
             v = self.verb
             done = v.step(self)
