@@ -31,6 +31,15 @@ LEFT_BLADE = f"plant.obstacle:x_m={BLADE[0]},y_m={BLADE[1]},z_m={BLADE[2]}@phase
 MAX_SIM_S = 40.0  # the old script sat in a 60 s wait for a queued move: this ran out first
 
 
+def _true_tip_error_mm(system, t_ns, target_m):
+    """The plant's true tool tip at its first sample at or after `t_ns` (the last one if none),
+    its distance from `target_m` in mm."""
+    t, _ = system.probes.series("truth.tip_x_m")
+    i = min(int(np.searchsorted(t, t_ns)), len(t) - 1)
+    tip = [system.probes.series(f"truth.tip_{c}_m")[1][i] for c in "xyz"]
+    return float(np.linalg.norm(np.subtract(tip, target_m)) * 1e3)
+
+
 class _Line(FullScenario):
     """The full procedure's script with one step: the probe's line across the blade."""
 
@@ -47,10 +56,7 @@ class _Line(FullScenario):
         done = [e.t_ns for e in system.events.events
                 if e.kind == "recovery_done" and e.source == "PC"]
         if done:  # the true tip where the recovered line ended
-            t, _ = system.probes.series("truth.tip_x_m")
-            i = min(int(np.searchsorted(t, done[0])), len(t) - 1)
-            tip = [system.probes.series(f"truth.tip_{c}_m")[1][i] for c in "xyz"]
-            out["line_end_error_mm"] = float(np.linalg.norm(np.subtract(tip, END[:3])) * 1e3)
+            out["line_end_error_mm"] = _true_tip_error_mm(system, done[0], END[:3])
         return out
 
 
@@ -89,10 +95,8 @@ class _ToolChange(_Line):
     def metrics(self, system):
         out = super().metrics(system)
         if hasattr(self, "approached_ns"):  # the true tip where the approach ended
-            t, _ = system.probes.series("truth.tip_x_m")
-            i = min(int(np.searchsorted(t, self.approached_ns)), len(t) - 1)
-            tip = [system.probes.series(f"truth.tip_{c}_m")[1][i] for c in "xyz"]
-            out["approach_error_mm"] = float(np.linalg.norm(np.subtract(tip, PATH_START)) * 1e3)
+            out["approach_error_mm"] = _true_tip_error_mm(system, self.approached_ns,
+                                                          PATH_START)
         return out
 
 
