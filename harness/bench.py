@@ -15,6 +15,7 @@ The system and bare SimPy alternate repeat by repeat, so both see the same machi
 from __future__ import annotations
 
 import statistics
+import sys
 import time
 from typing import Any
 
@@ -131,6 +132,7 @@ def run_all(repeats: int = 3, quick: bool = False,
         scenarios = ("move",) if quick else SCENARIOS
     out: dict[str, Any] = {"python": _python(), "compiled_kernel": _kernel()}
     out["scenarios"] = {name: bench_scenario(name, repeats) for name in scenarios}
+    out["compiled_modules"] = compiled_modules()
     first = out["scenarios"][scenarios[0]]
     out["system_vs_bare_event_rate"] = first["efficiency_events"]
     if quick:
@@ -149,6 +151,15 @@ def _kernel() -> str:
     from plant.joint_step import KERNEL
 
     return KERNEL
+
+
+def compiled_modules() -> list[str]:
+    """The project's modules this process imported as compiled extensions (mypyc, from a
+    wheel build: `pip install .`), sorted; empty for an editable install."""
+    roots = ("emulator", "firmware", "plant", "harness")
+    return sorted(name for name, mod in list(sys.modules.items())
+                  if name.split(".")[0] in roots
+                  and str(getattr(mod, "__file__", "") or "").endswith((".so", ".pyd")))
 
 
 def _python() -> str:
