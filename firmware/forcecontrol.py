@@ -190,4 +190,4 @@ class FComplyVerb(Verb):
                 self.settled = True
                 ctx.hal.report("fcomply_settled", t_s=round(self.t_s, 4))
                 return True
-        return self.t_s >= c.duration_s - 1e-9
+        return bool(self.t_s >= c.duration_s - 1e-9)

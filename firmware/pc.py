@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import cast
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
@@ -428,7 +429,7 @@ class PcFirmware(PcForceInput):
         if len(seen) < len(self.cfg.acc_nodes):
             return  # no commanded pose to show until every axis has been measured
         try:
-            pose = kin.fk(q, self.kin)
+            pose = kin.fk(cast(kin.Joints, q), self.kin)  # the five axes
         except (ValueError, OverflowError):
             return
         for name, v in zip(("cmd_x", "cmd_y", "cmd_z", "cmd_yaw", "cmd_pitch"), pose,

@@ -157,7 +157,7 @@ class SafetyFirmware:
         self.seq = 0
         self.sem_busy = 0  # samples not published because the PC held the semaphore
         self.samples = 0
-        self.force = (0.0,) * 6
+        self.force: tuple[float, ...] = (0.0,) * 6
         self.force_mag_n = 0.0
         self.pause = False
         self.stop = False
@@ -172,7 +172,7 @@ class SafetyFirmware:
         self.enc_check = EncoderCheck(self.cfg.enc_tolerance, self.cfg.enc_window_syncs)
         self._have_sample = False
         self._clear_prev = False
-        self._pc_hb = None
+        self._pc_hb: int | None = None  # the PC's heartbeat word last seen
         self._pc_hb_ns = 0
         self._enc_raw = [0] * 5
         self._enc_counts = [0] * 5

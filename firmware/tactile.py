@@ -199,7 +199,7 @@ class PointOfContactVerb(Verb):
             why = shift(ctx, -self.d * ds)
             if why is not None:
                 return self.fail(why)
-            return self.retract_left <= 0.0
+            return bool(self.retract_left <= 0.0)
         return self.fail(f"bad phase {self.phase}")  # pragma: no cover
 
     def _relax_lateral(self, ctx: VerbContext) -> str | None:

@@ -73,7 +73,8 @@ class Verb:
         return True
 
     def step(self, ctx: VerbContext) -> bool:
-        """One RT tick; True when done."""
+        """One RT tick; True when done.  A real bool: the PC compiled by mypyc checks it, so
+        a comparison that may see a numpy scalar (a scenario's pose) is wrapped in bool()."""
         return True
 
     def abort(self, ctx: VerbContext) -> None:
@@ -117,7 +118,7 @@ class HoldVerb(Verb):
 
     def step(self, ctx: VerbContext) -> bool:
         self.left_s -= ctx.dt_s
-        return self.left_s <= 1e-9
+        return bool(self.left_s <= 1e-9)
 
 
 @register("wait")
@@ -128,7 +129,7 @@ class WaitVerb(Verb):
 
     def step(self, ctx: VerbContext) -> bool:
         self.left_s -= ctx.dt_s
-        return self.left_s <= 1e-9
+        return bool(self.left_s <= 1e-9)
 
 
 @register("servo_on")
@@ -167,7 +168,7 @@ class ServoOffVerb(Verb):
 
     def step(self, ctx: VerbContext) -> bool:
         self.left_s -= ctx.dt_s
-        return ctx.all_disabled() or self.left_s <= 0.0
+        return ctx.all_disabled() or bool(self.left_s <= 0.0)
 
 
 @register("spindle")
@@ -250,7 +251,7 @@ class _TrajectoryVerb(Verb):
             ctx.q_next = self.joints_at(ctx, self.t_s, ctx.q_cmd)
         except kin.IkError as e:
             return self.fail(f"unreachable: {e}")
-        return self.t_s >= self.traj.duration_s
+        return bool(self.t_s >= self.traj.duration_s)
 
 
 @register("move_joint")

@@ -129,12 +129,13 @@ class Bone:
         """Move the block rigidly: a bone-frame point p is at R p + origin in the base frame
         (identity and zero: back in place)."""
         identity = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-        o = tuple(float(v) for v in origin_m)
+        ox, oy, oz = origin_m
+        o = (float(ox), float(oy), float(oz))
         if tuple(map(tuple, rotation)) == identity and not any(o):
             self._moved = None
         else:
-            r = tuple(tuple(float(v) for v in row) for row in rotation)
-            self._moved = (r, o)  # type: ignore[assignment]
+            r = tuple((float(a), float(b), float(c)) for a, b, c in rotation)
+            self._moved = (r, o)
         self.bbox = _box([self.to_base(c) for c in self._corners])
 
     def to_base(self, p: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -142,8 +143,10 @@ class Bone:
         if self._moved is None:
             return (float(p[0]), float(p[1]), float(p[2]))
         r, o = self._moved
-        return tuple(r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + o[i]  # type: ignore
-                     for i in range(3))
+        r0, r1, r2 = r[0], r[1], r[2]
+        return (r0[0] * p[0] + r0[1] * p[1] + r0[2] * p[2] + o[0],
+                r1[0] * p[0] + r1[1] * p[1] + r1[2] * p[2] + o[1],
+                r2[0] * p[0] + r2[1] * p[1] + r2[2] * p[2] + o[2])
 
     def to_bone(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """A base-frame point in the bone's frame (R^T (p - o))."""

@@ -39,4 +39,5 @@ def free_cube(q: list[float], l1_m: float, l2_m: float, tool_offset_m: tuple[flo
     tool point, each rounded up."""
     lt = math.sqrt(sum(t * t for t in tool_offset_m)) * (1.0 + 1e-9)
     la1 = l2_m * (1.0 + 1e-9) + lt
-    return FreeCube(*q, clear_m, l1_m * (1.0 + 1e-9) + la1, la1, lt, version)
+    return FreeCube(q[0], q[1], q[2], q[3], q[4], clear_m, l1_m * (1.0 + 1e-9) + la1, la1, lt,
+                    version)

@@ -114,6 +114,7 @@ class Plant(PlantEvents):
         self._s = qs + [0.0] * 5 + xm + [0.0] * 5
         # The integrator's own copy (a float64 array for the compiled kernel; else the list).
         x = joint_step.vector(20)
+        self._x: list[float] | np.ndarray
         if isinstance(x, list):
             self._x = self._s
         else:
@@ -132,8 +133,9 @@ class Plant(PlantEvents):
     def _mount(self, tool: ToolSpec) -> None:
         """Put `tool` (a spec, maybe a broken one) on the flange: its transform, compliance."""
         self._tool = tool
-        eo = self.cfg.errors.tool_offset_m
-        self._toff = tuple(a + b for a, b in zip(tool.offset_m, eo, strict=True))
+        tx, ty, tz = tool.offset_m
+        ex, ey, ez = self.cfg.errors.tool_offset_m
+        self._toff = (tx + ex, ty + ey, tz + ez)
         self._contact.set_tool(tool, tool_compliance_flange(
             tool, self.cfg.sensor, self.cfg.geometry.sensor_offset_m, self._toff))
         self._invalidate()
@@ -370,7 +372,7 @@ class Plant(PlantEvents):
             loads = self._tool_loads(h, s[0:5], s[5:10], _sin(q4))
         x = self._x
         joint_step.step(x, self._drives.inputs, loads, self._c, h)
-        if x is not s:
+        if not isinstance(x, list):  # the compiled kernel's array (else x is s, updated)
             self._s = x.tolist()
         self._stale = True
         if self._drives.rpm != self._drives.spin_target_rpm:

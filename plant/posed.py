@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
-from plant.contact import Contact, Primitive
+from plant.contact import Contact, Pin, Primitive
 
 Mat3 = tuple[tuple[float, float, float], ...]
 
@@ -47,13 +48,16 @@ def axis_rotation(axis: Sequence[float]) -> Mat3:
 
 
 def matmul(a: Mat3, b: Mat3) -> Mat3:
-    return tuple(tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3))
-                 for i in range(3))
+    return cast(Mat3, tuple(tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3))
+                            for i in range(3)))  # 3 rows of 3
 
 
 def apply(r: Mat3, o: Sequence[float], p: Sequence[float]) -> tuple[float, float, float]:
     """R p + o."""
-    return tuple(r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + o[i] for i in range(3))
+    r0, r1, r2 = r[0], r[1], r[2]
+    return (r0[0] * p[0] + r0[1] * p[1] + r0[2] * p[2] + o[0],
+            r1[0] * p[0] + r1[1] * p[1] + r1[2] * p[2] + o[1],
+            r2[0] * p[0] + r2[1] * p[1] + r2[2] * p[2] + o[2])
 
 
 class Posed(Primitive):
@@ -68,8 +72,8 @@ class Posed(Primitive):
         x0, y0, z0, x1, y1, z1 = inner.bbox
         corners = [apply(rotation, self.o, (x, y, z)) for x in (x0, x1) for y in (y0, y1)
                    for z in (z0, z1)]
-        self.bbox = tuple(min(c[i] for c in corners) for i in range(3)) + tuple(
-            max(c[i] for c in corners) for i in range(3))
+        xs, ys, zs = [c[0] for c in corners], [c[1] for c in corners], [c[2] for c in corners]
+        self.bbox = (min(xs), min(ys), min(zs), max(xs), max(ys), max(zs))
 
     def local(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """R^T (p - origin)."""
@@ -96,11 +100,17 @@ class Posed(Primitive):
         return self.inner.clearance(*self.local(x, y, z), r)
 
     # locator-pin truth, when the inner primitive is a Pin
+    def _pin(self) -> Pin:
+        inner = self.inner
+        if not isinstance(inner, Pin):
+            raise AttributeError(f"{self.name}: a posed {type(inner).__name__}, not a pin")
+        return inner
+
     def axis_point(self) -> tuple[float, float, float]:
-        return apply(self.r, self.o, self.inner.axis_point())
+        return apply(self.r, self.o, self._pin().axis_point())
 
     def seat_point(self, ball_radius_m: float) -> tuple[float, float, float]:
-        return apply(self.r, self.o, self.inner.seat_point(ball_radius_m))
+        return apply(self.r, self.o, self._pin().seat_point(ball_radius_m))
 
     def axis(self) -> tuple[float, float, float]:
         """The pin's axis (out of the bone), base frame."""

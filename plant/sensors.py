@@ -14,6 +14,7 @@ why the paper's point-of-contact search adapts its step size.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 
@@ -28,13 +29,14 @@ Mat3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float
 
 def matmul3(a: Mat3, b: Mat3) -> Mat3:
     """3x3 product of row tuples."""
-    return tuple(tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3))
-                 for i in range(3))  # type: ignore[return-value]
+    return cast(Mat3, tuple(tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3))
+                            for i in range(3)))  # 3 rows of 3
 
 
 def transpose3(a: Mat3) -> Mat3:
     """Transpose of a 3x3 row-tuple matrix."""
-    return tuple(tuple(a[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
+    return ((a[0][0], a[1][0], a[2][0]), (a[0][1], a[1][1], a[2][1]),
+            (a[0][2], a[1][2], a[2][2]))
 
 
 def rotation_xyz(rx: float, ry: float, rz: float) -> Mat3:
@@ -60,8 +62,8 @@ def tool_compliance_flange(tool: ToolSpec, sensor: SensorSpec, sensor_offset_m: 
     bend = tool.shaft_length_m ** 3 / (3.0 * tool.youngs_modulus_pa * i_m4)  # cantilever
     axial = tool.shaft_length_m / (tool.youngs_modulus_pa * area_m2)
     lin = (1.0 / kx + bend, 1.0 / ky + bend, 1.0 / kz + axial)
-    return tuple(tuple(rot_part[i][j] + (lin[i] if i == j else 0.0) for j in range(3))
-                 for i in range(3))  # type: ignore[return-value]
+    return cast(Mat3, tuple(tuple(rot_part[i][j] + (lin[i] if i == j else 0.0)
+                                  for j in range(3)) for i in range(3)))  # 3 rows of 3
 
 
 class Encoders:

@@ -66,6 +66,7 @@ class ToolContact:
         self._radius = 0.0
         self._cutter = False
         self._cflange: Mat3 = (_ZERO3, _ZERO3, _ZERO3)
+        self._cbase: tuple[float, ...] = (0.0,) * 6   # `_compliance` at `_rcache_key`
         self.reset()
 
     def reset(self) -> None:
@@ -109,7 +110,8 @@ class ToolContact:
         """Surgeon's hand: a spring-damper pulling the tool point towards target."""
         self.hand_on = bool(on)
         if target_m is not None:
-            self._hand_target = tuple(float(c) for c in target_m)  # type: ignore[assignment]
+            gx, gy, gz = target_m
+            self._hand_target = (float(gx), float(gy), float(gz))
         if stiffness_n_per_m is not None:
             self._hand_k = float(stiffness_n_per_m)
         if damping_n_s_per_m is not None:
@@ -118,7 +120,8 @@ class ToolContact:
 
     def set_rig(self, force_n: tuple[float, float, float]) -> None:
         """Test rig: a constant force (base frame) on the tool point."""
-        self.rig = tuple(float(c) for c in force_n)  # type: ignore[assignment]
+        fx, fy, fz = force_n
+        self.rig = (float(fx), float(fy), float(fz))
         self.external_on = self.hand_on or bool(self.rig[0] or self.rig[1] or self.rig[2])
 
     def forget(self, name: str) -> None:
@@ -214,8 +217,10 @@ class ToolContact:
             self.f_hand = _ZERO3
         kx = ky = kz = 0.0
         if cutting:
-            kx, ky, kz = self.cutting.force(self.workspace.bone, self._radius, rpm, h, p0x,
-                                            p0y, p0z, vtx, vty, vtz, cb)
+            bone = self.workspace.bone
+            assert bone is not None  # `_scan` finds cutting only with a bone
+            kx, ky, kz = self.cutting.force(bone, self._radius, rpm, h, p0x, p0y, p0z, vtx,
+                                            vty, vtz, cb)
         return self._solve(h, cands, cutting, cb, p0x, p0y, p0z, vtx, vty, vtz,
                            fcx, fcy, fcz, kx, ky, kz)
 

@@ -30,7 +30,7 @@ class Workspace:
         self.probe_only: set[str] = set()
         self.version = 0
         self._bone: Bone | None = None
-        self.pins: list[Pin] = []
+        self.pins: list[Pin | Posed] = []  # a tilted pin is a posed one
         self._list: list[tuple[float, float, float, float, float, float, Primitive, bool]] = []
         self._planes: list[tuple[float, float, float, float, Primitive, bool, float]] = []
 
@@ -173,6 +173,7 @@ def build_default(cfg: PlantConfig) -> Workspace:
         r_pin = matmul(rot, axis_rotation(a_ct))
         origin = apply(rot, t, c_ct)
         name = f"pin{i + 1}"
+        pin: Pin | Posed
         if r_pin == ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
             pin = Pin(name, origin[0:2], origin[2], f.pin_radius_m, f.pin_length_m,
                       f.socket_radius_m, f.socket_half_angle_rad, pin_mat)

@@ -15,7 +15,7 @@ all take part.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import can
 import simpy
@@ -62,11 +62,11 @@ class CanBus:
     listener timestamps.
     """
 
-    def __init__(self, env: simpy.Environment, bitrate: int = 1_000_000,
+    def __init__(self, env: simpy.Environment, bitrate: object = 1_000_000,
                  epoch_ns: int = DEFAULT_EPOCH_NS, name: str = "can0") -> None:
-        self.bit_ns = bit_time_ns(bitrate)  # ValueError naming a bad rate
+        self.bit_ns = bit_time_ns(bitrate)  # ValueError naming a bad rate (or a float)
         self.env = env
-        self.bitrate = bitrate
+        self.bitrate = cast(int, bitrate)  # an int bit_time_ns accepted
         self.epoch_ns = int(epoch_ns)
         self.name = name
         self.controllers: list[CanController] = []
@@ -147,7 +147,7 @@ class CanBus:
     def call_at(self, t_ns: int, fn: Callable[[Event], None],
                 priority: int = NORMAL) -> None:
         """Run ``fn(event)`` at absolute simulated time ``t_ns`` (one bare event)."""
-        self._call(t_ns - self.env.now, priority, fn)
+        self._call(t_ns - self.now_ns(), priority, fn)
 
     @property
     def idle(self) -> bool:
@@ -160,6 +160,10 @@ class CanBus:
 
     # --- scheduling -------------------------------------------------------------------------
 
+    def now_ns(self) -> int:
+        """Simulated time: integer nanoseconds (SimPy's hints say int | float)."""
+        return cast(int, self.env.now)
+
     def _call(self, delay: int, priority: int, fn: Callable[[Event], None],
               value: Any = None) -> None:
         call_later(self.env, delay, fn, priority, value)
@@ -167,7 +171,7 @@ class CanBus:
     def request_arbitration(self) -> None:
         """A frame was queued: if the bus is idle, arbitrate at this instant."""
         if self._idle:
-            now = self.env.now
+            now = self.now_ns()
             if self._arb_at != now:
                 # Supersedes a later arbitration planned for a suspended passive node.
                 self._arb_token += 1
@@ -176,7 +180,7 @@ class CanBus:
 
     def _arbitrate_after(self, delay: int) -> None:
         self._arb_token += 1
-        self._arb_at = self.env.now + delay
+        self._arb_at = self.now_ns() + delay
         self._call(delay, ARB_PRIORITY, self._arbitrate, self._arb_token)
 
     # --- arbitration and SOF ----------------------------------------------------------------
@@ -185,7 +189,7 @@ class CanBus:
         if ev._value != self._arb_token:
             return  # superseded
         self._arb_at = -1
-        now = self.env.now
+        now = self.now_ns()
         best: CanController | None = None
         best_key = 0
         wait = -1
@@ -247,7 +251,7 @@ class CanBus:
     # --- successful frame -------------------------------------------------------------------
 
     def _end_of_frame(self, ev: Event) -> None:
-        t = self.env.now
+        t = self.now_ns()
         tx = self._tx
         frame = self._frame
         assert tx is not None and frame is not None
@@ -345,7 +349,7 @@ class CanBus:
         return t0 + (n_eof - 10) * bit if ack_error else flag_start
 
     def _end_of_error(self, ev: Event) -> None:
-        t = self.env.now
+        t = self.now_ns()
         tx = self._tx
         frame = self._frame
         assert tx is not None and frame is not None and self._err is not None
@@ -394,7 +398,7 @@ class CanBus:
         seq = RECOVERY_SEQ_BITS * self.bit_ns
         due = stretch_start + (RECOVERY_SEQUENCES - watch[1]) * seq
         # NORMAL priority: a node that recovers at the instant of bus idle joins arbitration.
-        self._call(max(0, due - self.env.now), NORMAL, self._recovery_due, (c, watch[2]))
+        self._call(max(0, due - self.now_ns()), NORMAL, self._recovery_due, (c, watch[2]))
 
     def _recessive_break(self, t_sof: int, next_start: int) -> None:
         """SOF at ``t_sof`` ends a recessive stretch: bank whole 11-bit sequences."""
@@ -409,7 +413,7 @@ class CanBus:
         watch = self._bus_off.get(c)
         if watch is None or token != watch[2]:
             return  # a frame started in between: re-planned
-        t = self.env.now
+        t = self.now_ns()
         del self._bus_off[c]
         self._n_live += 1
         c.recovered()

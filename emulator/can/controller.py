@@ -37,6 +37,9 @@ class BusPort(Protocol):
     env: simpy.Environment
     queue_hooks: list[Callable[..., Any]]
 
+    def now_ns(self) -> int:
+        """Simulated time (integer nanoseconds)."""
+
     def call_at(self, t_ns: int, fn: Callable[[Any], None]) -> None:
         """Run ``fn(event)`` at absolute simulated time ``t_ns``."""
 
@@ -116,7 +119,7 @@ class CanController:
             return False
         bus = self.bus
         if bus.queue_hooks:
-            now = bus.env.now
+            now = bus.now_ns()
             for hook in bus.queue_hooks:
                 verdict = hook(self, frame, now)
                 if verdict is None:
@@ -154,7 +157,7 @@ class CanController:
             self._delayed -= 1
             self._enqueue(frame)
 
-        self.bus.call_at(self.bus.env.now + max(0, int(delay_ns)), arrive)
+        self.bus.call_at(self.bus.now_ns() + max(0, int(delay_ns)), arrive)
 
     # --- bus side: called by the bus at the instants where the counters change ----------
 

@@ -17,7 +17,8 @@ cache miss stays cheap.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Iterable
+from dataclasses import dataclass
 from functools import lru_cache
 
 CRC15_POLY = 0x4599
@@ -31,39 +32,46 @@ _TAIL_TO_EOF = 1 + 1 + 1 + 7
 INTERMISSION_BITS = 3
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class Frame:
     """A classic CAN frame as the application sees it.
 
     ``dlc`` is derived from ``data`` for data frames; for remote frames (``rtr=True``) ``data``
-    must be empty and ``dlc`` is the requested length (0..8).
+    must be empty and ``dlc`` is the requested length (0..8).  ``data`` may be given as a
+    bytearray or a list of ints; the frame stores immutable bytes (a hashable key).
     """
 
     can_id: int
-    data: bytes = b""
-    extended: bool = False
-    rtr: bool = False
-    dlc: int = field(default=-1)
+    data: bytes
+    extended: bool
+    rtr: bool
+    dlc: int
 
-    def __post_init__(self) -> None:
-        limit = EXT_ID_MAX if self.extended else STD_ID_MAX
-        if not 0 <= self.can_id <= limit:
-            raise ValueError(f"CAN id {self.can_id:#x} out of range for "
-                             f"{'29' if self.extended else '11'}-bit identifiers")
-        if not isinstance(self.data, bytes):
-            # Accept bytearray/list for convenience, but store immutable bytes (hashable key).
-            object.__setattr__(self, "data", bytes(self.data))
-        if self.rtr:
-            if self.data:
+    def __init__(self, can_id: int, data: bytes | bytearray | Iterable[int] = b"",
+                 extended: bool = False, rtr: bool = False, dlc: int = -1) -> None:
+        limit = EXT_ID_MAX if extended else STD_ID_MAX
+        if not 0 <= can_id <= limit:
+            raise ValueError(f"CAN id {can_id:#x} out of range for "
+                             f"{'29' if extended else '11'}-bit identifiers")
+        if not isinstance(data, bytes):
+            data = bytes(data)
+        if rtr:
+            if data:
                 raise ValueError("a remote frame carries no data")
-            dlc = 0 if self.dlc < 0 else self.dlc
+            n = 0 if dlc < 0 else dlc
         else:
-            if self.dlc not in (-1, len(self.data)):
-                raise ValueError(f"dlc {self.dlc} does not match {len(self.data)} data bytes")
-            dlc = len(self.data)
-        if not 0 <= dlc <= 8:
-            raise ValueError(f"classic CAN carries 0..8 bytes, got dlc {dlc}")
-        object.__setattr__(self, "dlc", dlc)
+            if dlc not in (-1, len(data)):
+                raise ValueError(f"dlc {dlc} does not match {len(data)} data bytes")
+            n = len(data)
+        if not 0 <= n <= 8:
+            raise ValueError(f"classic CAN carries 0..8 bytes, got dlc {n}")
+        # frozen: the dataclass's own __setattr__ refuses assignment
+        set_ = object.__setattr__
+        set_(self, "can_id", can_id)
+        set_(self, "data", data)
+        set_(self, "extended", extended)
+        set_(self, "rtr", rtr)
+        set_(self, "dlc", n)
 
 
 def _crc15_table() -> tuple[int, ...]:
