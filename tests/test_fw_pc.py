@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import pytest
 from fakehal import FakeBoardHal
@@ -78,6 +79,9 @@ class World:
         self.power = False
         self.permit = False
         self.sp_running = True
+        # The A/D reading of each SP sample (test_fw_recovery's Wall replaces it: a compiled
+        # SafetyFirmware's on_sample cannot be replaced on the instance).
+        self.sp_counts: Callable[[], tuple[int, ...]] = lambda: (0, 0, 0, 0, 0, 0)
         self.q_actual = list(q0)
         self.sp_cfg = SafetyConfig()
         self.dpm = Dpm()
@@ -118,7 +122,7 @@ class World:
         for _ in range(18):
             self.t += 1_000_000
             if self.sp_running:
-                self.sp.on_sample((0, 0, 0, 0, 0, 0))
+                self.sp.on_sample(self.sp_counts())
         self.t = (self.t // T + 1) * T
         for i, d in self.sp_hal.sent:  # SP heartbeats, EMCY
             self.pc.on_frame(i, d)

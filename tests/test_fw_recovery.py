@@ -28,8 +28,7 @@ class Wall:
         self.w, self.y, self.k = w, y_wall, k
         self.present = True
         self.flip = False  # sensor wiring fault: the force channels read inverted
-        orig = w.sp.on_sample
-        w.sp.on_sample = lambda _counts: orig(self.counts())
+        w.sp_counts = self.counts  # every sample of World.tick reads the wall
 
     def force_base(self) -> np.ndarray:
         p = kin.fk(tuple(self.w.q_actual), self.w.pc.cfg.kin)
