@@ -18,56 +18,23 @@ flushed, waits for FaultReset).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
 from typing import cast
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
 from firmware import verbtable  # noqa: F401  (registers every verb module's verbs)
-from firmware.canopen import DEFAULT_HEARTBEAT_PERIOD_NS, NmtMaster, NmtSlave
+from firmware.canopen import NmtMaster, NmtSlave
 from firmware.commands import Command
-from firmware.forcemodel import ZERO6, ForceConfig, ForceModel
+from firmware.forcemodel import ZERO6, ForceModel
 from firmware.memory import PcMemory
 from firmware.objdict import pc_dictionary
+from firmware.pc_config import PcConfig
 from firmware.pc_force import PcForceInput, force_word
-from firmware.recovery import Recovery, RecoveryConfig
+from firmware.recovery import Recovery
 from firmware.verbs import VERBS, Verb
 
 STATE_CODES = {"boot": 0, "idle": 1, "servo": 2, "paused": 3, "fault": 4}
-
-
-@dataclass(frozen=True)
-class PcConfig:
-    """The PC's real-time loop and its nominal robot model."""
-
-    node_id: int = cm.NODE_PC
-    period_ns: int = 18_200_000
-    acc_nodes: tuple[int, ...] = (cm.NODE_ACC1, cm.NODE_ACC2, cm.NODE_ACC3)
-    sp_node: int = cm.NODE_SP
-    kin: kin.KinematicParams = field(default_factory=kin.KinematicParams)
-    joint_limits: tuple[tuple[float, float], ...] = (
-        (-2.3, 2.3), (-2.6, 2.6), (-0.30, 0.05), (-3.0, 3.0), (-1.6, 1.6))
-    joint_v_max: tuple[float, ...] = (0.5, 0.6, 0.05, 1.0, 1.0)  # rad/s, m/s
-    joint_a_max: tuple[float, ...] = (1.0, 1.2, 0.2, 2.0, 2.0)  # rad/s^2, m/s^2
-    lin_v_max_m_s: float = 0.1
-    lin_a_max_m_s2: float = 0.1
-    ang_v_max_rad_s: float = 0.5
-    ang_a_max_rad_s2: float = 1.0
-    pause_threshold_n: float = 44.5
-    pause_check: bool = True
-    use_semaphore: bool = True
-    sem_retries: int = 64
-    stale_ticks_fault: int = 3  # consecutive ticks without a new force block
-    boot_timeout_ns: int = 2_000_000_000
-    consumer_timeout_ns: int = 300_000_000
-    heartbeat_period_ns: int = DEFAULT_HEARTBEAT_PERIOD_NS
-    max_commands_per_tick: int = 4
-    path_check_points: int = 64
-    control_resend_ticks: int = 5  # resend ACCn_CONTROL while status disagrees this long
-    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
-    force: ForceConfig = field(default_factory=ForceConfig)
-    tool_name: str = "ball_probe"  # the tool mounted at boot (kin.tool_offset_m is its nominal)
 
 
 def _runs_paused(c: Command) -> bool:
