@@ -19,7 +19,7 @@ from typing import Any
 
 import simpy
 from simpy.core import NORMAL
-from simpy.events import Event
+from simpy.events import Event, EventPriority
 
 _new = object.__new__
 
@@ -32,7 +32,7 @@ def call_later(env: simpy.Environment, delay_ns: int, fn: Callable[[Event], None
     ev.callbacks = [fn]
     ev._ok = True
     ev._value = value
-    env.schedule(ev, priority, delay_ns)
+    env.schedule(ev, EventPriority(priority), delay_ns)  # NewType: the int itself
 
 
 class Timer:
@@ -44,9 +44,11 @@ class Timer:
     __slots__ = ("_ev", "_callbacks", "_schedule")
 
     def __init__(self, env: simpy.Environment, fn: Callable[[Event], None]) -> None:
-        ev = _new(Event)
+        # Any: SimPy types `callbacks` as a list, but a processed event's is None (and a
+        # compiled caller would check the declared type on every read).
+        ev: Any = _new(Event)
         ev.env = env
-        ev.callbacks = None  # type: ignore[assignment]  # processed: nothing pending
+        ev.callbacks = None  # processed: nothing pending
         ev._ok = True
         ev._value = None
         self._ev = ev

@@ -53,19 +53,17 @@ def end_after_stop(system: Any, observe_s: float | None) -> simpy.Event:
                 arm("the rail dropped without the operator")
 
     def watch(acc: Any, i: int) -> None:
-        drive = acc.set_amp_enable
         joints = [ch for ch, (_n, kind) in enumerate(cm.ACC_CHANNELS[acc_nodes[i]])
                   if kind != "rpm"]
 
-        def set_amp_enable(ch: int, on: bool) -> None:  # the enable wire, observed
-            drive(ch, on)
+        def amp_enable(ch: int, on: bool) -> None:  # the enable wire, observed once driven
             if ch in joints:
                 was_on = any(enabled.values())
                 enabled[(i, ch)] = bool(on)
                 if was_on and not on and not state["servo_off"] and not any(enabled.values()):
                     arm("every amplifier was disabled without the operator")
 
-        acc.set_amp_enable = set_amp_enable
+        acc.amp_enable_taps.append(amp_enable)
 
     from emulator.system import ACC_NODES as acc_nodes
 

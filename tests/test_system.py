@@ -182,8 +182,10 @@ def test_pc_cannot_close_the_relay():
     kinds = [e.kind for e in system.events.events]
     assert "power_on" not in kinds and not system.relay.contacts_closed
     assert not system.truth().power
-    # Nothing on the PC side is wired to the relay.
-    assert not any(v is system.relay for v in vars(system.pc).values())
+    # Nothing on the PC side is wired to the relay (dir, not vars: a board compiled with mypyc
+    # has no instance __dict__).
+    pc = system.pc
+    assert not any(getattr(pc, name, None) is system.relay for name in dir(pc))
 
 
 class _PortSpy:

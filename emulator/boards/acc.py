@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
-from emulator.boards.base import Board, PlantClock
+import simpy
+
+from emulator.boards.base import Board, ClockConfig, Firmware, PlantClock
+from emulator.probes import EventLog, ProbeRecorder
 
 N_JOINTS = 5  # plant axes 0..4 are joints with encoders; 5 is the spindle
 DAC_FULL_SCALE = 32767
@@ -34,9 +38,10 @@ class AccBoardConfig:
 class AccBoard(Board):
     """Implements `firmware.hal.AccHal` on top of the plant's motors and primary encoders."""
 
-    def __init__(self, *args, plant: PlantClock, axes: tuple[int, int],
-                 hw: AccBoardConfig, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, *, bus: Any,
+                 events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32,
+                 plant: PlantClock, axes: tuple[int, ...], hw: AccBoardConfig) -> None:
+        super().__init__(env, name, clock, bus, events, probes, tx_queue_len)
         self._plant = plant
         self.axes = axes
         self.hw = hw
@@ -47,10 +52,12 @@ class AccBoard(Board):
         self.dac_faults: list[list[Callable[[int], int]]] = [[], []]
         self.dac_counts = [0, 0]
         self._dac_written = [False, False]
+        # Observers of the amplifier enable wires, (ch, on) after each write (oracle taps).
+        self.amp_enable_taps: list[Callable[[int, bool], None]] = []
 
-    def start(self, firmware) -> None:
+    def start(self, firmware: Firmware) -> None:
         super().start(firmware)
-        self.on_timer = firmware.on_tick  # the servo interrupt, without Board.on_timer's hop
+        self.interrupt = firmware.on_tick  # the servo interrupt, without Board.on_timer's hop
 
     def read_encoder(self, ch: int) -> int:
         axis = self.axes[ch]
@@ -74,6 +81,8 @@ class AccBoard(Board):
 
     def set_amp_enable(self, ch: int, on: bool) -> None:
         self._plant.sync().set_amp_enable(self.axes[ch], bool(on))
+        for tap in self.amp_enable_taps:
+            tap(ch, on)
 
     def power_ok(self) -> bool:
         # The rail changes only when the relay's contacts move (which syncs the plant first),

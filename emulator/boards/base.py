@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import simpy
 
@@ -12,12 +12,22 @@ from emulator.can.frame import Frame
 from emulator.clock import Oscillator
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.sched import Timer
+from plant import Plant
 
 
 class Firmware(Protocol):
     def on_reset(self) -> None: ...
     def on_tick(self) -> None: ...
     def on_frame(self, can_id: int, data: bytes) -> None: ...
+
+
+class DpmAccess(Protocol):
+    """A board's side of the dual-port memory (`emulator.dpm.DpmPort`, or a test's spy)."""
+
+    def read(self, addr: int, n: int) -> list[int]: ...
+    def write(self, addr: int, words: list[int]) -> None: ...
+    def sem_request(self, sem: int) -> bool: ...
+    def sem_release(self, sem: int) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -48,36 +58,20 @@ class PlantClock:
 
     __slots__ = ("env", "plant", "_t")
 
-    def __init__(self, env: simpy.Environment, plant: Any) -> None:
+    def __init__(self, env: simpy.Environment, plant: Plant) -> None:
         self.env = env
         self.plant = plant
         self._t = -1
 
-    def sync(self) -> Any:
+    def sync(self) -> Plant:
         # Every encoder read, DAC write and A/D sample comes through here (the hottest path).
-        now = self.env._now  # the property costs a call on the hottest path of the emulator
+        # The property costs a call on the hottest path of the emulator; SimPy types the
+        # clock int | float, the emulator schedules integer nanoseconds only.
+        now = cast(int, self.env._now)
         if now != self._t:
             self.plant.advance_to(now)
             self._t = now
         return self.plant
-
-
-class DpmHalMixin:
-    """The DPM side of a board's HAL, delegated to its port (`self.dpm`)."""
-
-    dpm: Any
-
-    def dpm_read(self, addr: int, n: int) -> list[int]:
-        return self.dpm.read(addr, n)
-
-    def dpm_write(self, addr: int, words: list[int]) -> None:
-        self.dpm.write(addr, words)
-
-    def dpm_sem_request(self, sem: int) -> bool:
-        return self.dpm.sem_request(sem)
-
-    def dpm_sem_release(self, sem: int) -> None:
-        self.dpm.sem_release(sem)
 
 
 class Board:
@@ -95,6 +89,10 @@ class Board:
         self.firmware: Firmware | None = None
         self.halted = False  # CPU stopped (crash fault): no handler runs
         self.tick_hooks: list[Callable[[], None]] = []  # run at each oscillator tick (probes)
+        # The timer interrupt's handler, called at each tick while the CPU runs: `on_timer`
+        # unless a board installs a shorter path (AccBoard: the firmware's tick handler).  A
+        # fault point: a lost interrupt replaces it for a while (pc.missed_ticks).
+        self.interrupt: Callable[[], None] = self.on_timer
         self._n = 0
         self._timer = Timer(env, self._fire)  # the timer interrupt, re-armed every tick
 
@@ -107,9 +105,9 @@ class Board:
 
     def _boot(self, _ev: simpy.Event) -> None:
         self.report("boot")
-        self.firmware.on_reset()
+        self._installed().on_reset()
         # First tick: the first oscillator edge after boot.
-        now = self.env.now
+        now = cast(int, self.env._now)
         period = self.osc.period_ns
         self._n = max(0, (now - self.osc.phase_ns) // period + 1)
         self._arm()
@@ -118,14 +116,20 @@ class Board:
         """True time of timer tick n (subclasses add interrupt latency)."""
         return self.osc.tick_time(n)
 
+    def _installed(self) -> Firmware:
+        fw = self.firmware
+        if fw is None:
+            raise RuntimeError(f"{self.name}: no firmware installed (Board.start)")
+        return fw
+
     def _arm(self) -> None:
-        delay = self.tick_time(self._n) - self.env._now
+        delay = self.tick_time(self._n) - cast(int, self.env._now)
         self._timer.arm(delay if delay > 0 else 0)
 
     def _fire(self, _ev: simpy.Event) -> None:
         self._n += 1
         if not self.halted:
-            self.on_timer()
+            self.interrupt()
         # Observers of the oscillator (the ground-truth probe) keep running when the CPU has
         # crashed: a halted board must not blind the oracles.
         for hook in self.tick_hooks:
@@ -134,15 +138,16 @@ class Board:
 
     def on_timer(self) -> None:
         """The timer interrupt: by default the firmware's tick handler."""
-        self.firmware.on_tick()
+        self._installed().on_tick()
 
     def _on_frame(self, frame: Frame, _t_ns: int) -> None:
-        if not self.halted and self.firmware is not None:
-            self.firmware.on_frame(frame.can_id, frame.data)
+        fw = self.firmware
+        if not self.halted and fw is not None:
+            fw.on_frame(frame.can_id, frame.data)
 
     # -- BoardHal ----------------------------------------------------------------------------
     def now_ns(self) -> int:
-        return self.osc.local_time(self.env._now)
+        return self.osc.local_time(cast(int, self.env._now))
 
     def can_send(self, can_id: int, data: bytes) -> bool:
         return self.ctrl.send(Frame(can_id, bytes(data)))
@@ -151,7 +156,30 @@ class Board:
         self.ctrl.accept = frozenset(can_ids)
 
     def report(self, kind: str, **details: Any) -> None:
-        self.events.add(self.env.now, self.name, kind, details)
+        self.events.add(cast(int, self.env._now), self.name, kind, details)
 
     def probe(self, name: str, value: float) -> None:
-        self.probes.record(f"{self.name}.{name}", self.env.now, value)
+        self.probes.record(f"{self.name}.{name}", cast(int, self.env._now), value)
+
+
+class DpmBoard(Board):
+    """A board with a dual-port memory port (the SP and the PC): the DPM side of its HAL,
+    delegated to the port `self.dpm` (replaceable: tests put spies there)."""
+
+    def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, bus: Any,
+                 events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32, *,
+                 dpm: DpmAccess) -> None:
+        super().__init__(env, name, clock, bus, events, probes, tx_queue_len)
+        self.dpm = dpm
+
+    def dpm_read(self, addr: int, n: int) -> list[int]:
+        return self.dpm.read(addr, n)
+
+    def dpm_write(self, addr: int, words: list[int]) -> None:
+        self.dpm.write(addr, words)
+
+    def dpm_sem_request(self, sem: int) -> bool:
+        return self.dpm.sem_request(sem)
+
+    def dpm_sem_release(self, sem: int) -> None:
+        self.dpm.sem_release(sem)

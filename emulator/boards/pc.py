@@ -5,24 +5,26 @@ pendant."""
 from __future__ import annotations
 
 from collections import deque
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+import simpy
 
-from emulator.boards.base import Board, DpmHalMixin
+from emulator.boards.base import ClockConfig, DpmAccess, DpmBoard
 from emulator.can.frame import Frame
-from emulator.dpm import DpmPort
+from emulator.probes import EventLog, ProbeRecorder
 from emulator.timing import RtTimerConfig, RtTiming
 from firmware.canmatrix import SYNC_ID
 
 
-class PcBoard(DpmHalMixin, Board):
+class PcBoard(DpmBoard):
     """Implements `firmware.hal.PcHal`."""
 
-    def __init__(self, *args, dpm: DpmPort, rt: RtTimerConfig, rng: np.random.Generator,
-                 compute_rng: np.random.Generator, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.dpm = dpm
+    def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, *, bus: Any,
+                 events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32,
+                 dpm: DpmAccess, rt: RtTimerConfig, rng: np.random.Generator,
+                 compute_rng: np.random.Generator) -> None:
+        super().__init__(env, name, clock, bus, events, probes, tx_queue_len, dpm=dpm)
         self.rt = rt
         self.timing = RtTiming(rt, rng, compute_rng)  # latency and compute draws
         self.pendant: deque[Any] = deque()
@@ -43,10 +45,10 @@ class PcBoard(DpmHalMixin, Board):
 
     def on_timer(self) -> None:
         compute = self.timing.compute_ns() + self.extra_compute_ns
-        self._busy_until = self.env.now + compute
+        self._busy_until = cast(int, self.env._now) + compute
         self._in_tick = True
         try:
-            self.firmware.on_tick()
+            self._installed().on_tick()
         finally:
             self._in_tick = False
         if self._held:

@@ -5,10 +5,13 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Protocol, cast
+
+import simpy
 
 from emulator.boards.acc import wrap32
-from emulator.boards.base import Board, DpmHalMixin, PlantClock
-from emulator.dpm import DpmPort
+from emulator.boards.base import ClockConfig, DpmAccess, DpmBoard, Firmware, PlantClock
+from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
 from emulator.sched import call_later
 
@@ -30,16 +33,27 @@ class AdcConfig:
             raise ValueError(f"conversion_ns: must be >= 0, got {self.conversion_ns}")
 
 
-class SafetyBoard(DpmHalMixin, Board):
+class SampleFirmware(Firmware, Protocol):
+    """The SP's firmware: a board firmware with the A/D conversion-complete handler."""
+
+    def on_sample(self, counts: tuple[int, ...]) -> None: ...
+
+
+def _no_sample(_counts: tuple[int, ...]) -> None:
+    """The conversion-complete handler before the firmware is installed: nothing runs."""
+
+
+class SafetyBoard(DpmBoard):
     """Implements `firmware.hal.SafetyHal`.  The A/D clock is the board's timer: at each edge the
     six analog channels are held, and `on_sample(counts)` runs when conversion completes."""
 
-    def __init__(self, *args, plant: PlantClock, adc: AdcConfig, dpm: DpmPort,
-                 relay: MotorPowerRelay, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, *, bus: Any,
+                 events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32,
+                 plant: PlantClock, adc: AdcConfig, dpm: DpmAccess,
+                 relay: MotorPowerRelay) -> None:
+        super().__init__(env, name, clock, bus, events, probes, tx_queue_len, dpm=dpm)
         self._plant = plant
         self.adc = adc
-        self.dpm = dpm
         self.relay = relay
         self._full = (1 << (adc.bits - 1)) - 1
         self._counts_per_volt = (1 << (adc.bits - 1)) / adc.range_v
@@ -49,20 +63,7 @@ class SafetyBoard(DpmHalMixin, Board):
         self.encoder_faults: list[list[Callable[[int], int]]] = [[] for _ in range(5)]
         self._converting: deque[tuple[int, ...]] = deque()  # held samples being converted
         self._conversion_ns = adc.conversion_ns
-
-    @property
-    def dpm(self) -> DpmPort:
-        return self._dpm
-
-    @dpm.setter
-    def dpm(self, port: DpmPort) -> None:
-        # The port's methods bound directly: they shadow DpmHalMixin's one-line delegations
-        # (1 kHz path).  Re-bound whenever the port is replaced (tests put spies there).
-        self._dpm = port
-        self.dpm_read = port.read
-        self.dpm_write = port.write
-        self.dpm_sem_request = port.sem_request
-        self.dpm_sem_release = port.sem_release
+        self._on_sample: Callable[[tuple[int, ...]], None] = _no_sample
 
     def quantise(self, volts: list[float] | tuple[float, ...]) -> list[int]:
         """Bipolar two's-complement converter with clipping at the rails."""
@@ -72,18 +73,19 @@ class SafetyBoard(DpmHalMixin, Board):
     def on_timer(self) -> None:
         volts = self._plant.sync().force_sensor_volts()  # held at this A/D clock edge
         if self.volt_faults:
-            volts = [float(v) for v in volts]
+            wire = [float(v) for v in volts]
             for f in self.volt_faults:
-                volts = f(volts)
+                wire = f(wire)
+            volts = tuple(wire)
         counts = self.quantise(volts)
-        for f in self.count_faults:
-            counts = f(counts)
+        for g in self.count_faults:
+            counts = g(counts)
         self._converting.append(tuple(counts))
         call_later(self.env, self._conversion_ns, self._converted)
 
-    def start(self, firmware) -> None:
+    def start(self, firmware: Firmware) -> None:
         super().start(firmware)
-        self._on_sample = firmware.on_sample
+        self._on_sample = cast(SampleFirmware, firmware).on_sample
 
     def _converted(self, _ev: object) -> None:
         counts = self._converting.popleft()
@@ -104,6 +106,3 @@ class SafetyBoard(DpmHalMixin, Board):
         # The rail is discrete (the relay syncs the plant when its contacts move): no
         # integration step is needed to read it.
         return self._plant.plant.power_rail()
-
-
-

@@ -153,10 +153,10 @@ class PcMissedTicks(Fault):
                 restore()
 
         def restore() -> None:
-            if pc.__dict__.get("on_timer") is lost:
-                del pc.on_timer
+            if pc.interrupt is lost:
+                pc.interrupt = pc.on_timer  # the PC's own handler again
 
-        pc.on_timer = lost
+        pc.interrupt = lost
         return restore
 
     def detected_by(self) -> tuple[Match, ...]:
