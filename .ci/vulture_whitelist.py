@@ -33,7 +33,7 @@ _.overruns; _.tx_dropped; _.accesses; _.stale_count; _.sync_count
 THETA2; _.engagement; _.joint; _.max_output_torque; _.signed_distance
 motor_angle_rad; pin_sockets_m; rig_force_n; tip_x_m; tip_y_m; tip_z_m  # Truth fields
 f_cut  # tests/test_plant_bone.py
-DAC_FULL_SCALE  # emulator/boards/acc.py
+DAC_FULL_SCALE  # emulator/boards/hwconfig.py
 
 # -- emulator/can (bus and controller being merged on the CAN branch) ----------------------
 _.bits_to_ns; _.remove_hook; _.rx_errors; _.rx_ok; _.tx_errors; _.warning

@@ -19,9 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
-from emulator.boards.acc import AccBoardConfig
-from emulator.boards.base import ClockConfig
-from emulator.boards.safety import AdcConfig
+from emulator.boards.hwconfig import AccBoardConfig, AdcConfig, ClockConfig
 from emulator.can.bitrate import bit_time_ns
 from emulator.clock import DEFAULT_EPOCH_NS
 from emulator.dpm import DpmConfig

@@ -3,36 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import simpy
 
-from emulator.boards.base import Board, ClockConfig, Firmware, PlantClock
+from emulator.boards.base import Board, Firmware, PlantClock
+from emulator.boards.hwconfig import AccBoardConfig, ClockConfig
 from emulator.probes import EventLog, ProbeRecorder
 
 N_JOINTS = 5  # plant axes 0..4 are joints with encoders; 5 is the spindle
-DAC_FULL_SCALE = 32767
-DAC_VOLTS = 10.0
 
 
 def wrap32(v: int) -> int:
     """A 32-bit signed hardware counter."""
     return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
-
-
-@dataclass(frozen=True)
-class AccBoardConfig:
-    """Hardware of one ACC (the clock is configured per card in SystemConfig)."""
-
-    dac_bits: int = 16
-    dac_volts: float = DAC_VOLTS
-
-    def __post_init__(self) -> None:
-        if self.dac_bits not in range(8, 25):
-            raise ValueError(f"dac_bits: 8..24, got {self.dac_bits}")
-        if not self.dac_volts > 0:
-            raise ValueError(f"dac_volts: must be > 0, got {self.dac_volts}")
 
 
 class AccBoard(Board):

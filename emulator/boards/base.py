@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, Protocol, cast
 
 import simpy
 
+from emulator.boards.hwconfig import ClockConfig
 from emulator.can.frame import Frame
-from emulator.clock import Oscillator
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.sched import Timer
 from plant import Plant
@@ -28,29 +27,6 @@ class DpmAccess(Protocol):
     def write(self, addr: int, words: list[int]) -> None: ...
     def sem_request(self, sem: int) -> bool: ...
     def sem_release(self, sem: int) -> None: ...
-
-
-@dataclass(frozen=True)
-class ClockConfig:
-    """A board's oscillator: nominal period, frequency error and start phase."""
-
-    period_ns: int
-    ppm: float = 0.0
-    phase_ns: int = 0
-    boot_ns: int = 5_000_000  # reset released to first instruction (boot-up frame follows)
-
-    def __post_init__(self) -> None:
-        if self.period_ns <= 0:
-            raise ValueError(f"period_ns: must be positive, got {self.period_ns}")
-        if not -1000.0 <= self.ppm <= 1000.0:
-            raise ValueError(f"ppm: {self.ppm} is not a crystal's error (|ppm| <= 1000)")
-        if self.phase_ns < 0:
-            raise ValueError(f"phase_ns: must be >= 0, got {self.phase_ns}")
-        if self.boot_ns < 0:
-            raise ValueError(f"boot_ns: must be >= 0, got {self.boot_ns}")
-
-    def oscillator(self) -> Oscillator:
-        return Oscillator(self.period_ns, self.ppm, self.phase_ns)
 
 
 class PlantClock:

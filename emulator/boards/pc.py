@@ -10,7 +10,8 @@ from typing import Any, cast
 import numpy as np
 import simpy
 
-from emulator.boards.base import ClockConfig, DpmAccess, DpmBoard
+from emulator.boards.base import DpmAccess, DpmBoard
+from emulator.boards.hwconfig import ClockConfig
 from emulator.can.frame import Frame
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.timing import RtTimerConfig, RtTiming

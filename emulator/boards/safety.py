@@ -4,33 +4,16 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, Protocol, cast
 
 import simpy
 
 from emulator.boards.acc import wrap32
-from emulator.boards.base import ClockConfig, DpmAccess, DpmBoard, Firmware, PlantClock
+from emulator.boards.base import DpmAccess, DpmBoard, Firmware, PlantClock
+from emulator.boards.hwconfig import AdcConfig, ClockConfig
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
 from emulator.sched import call_later
-
-
-@dataclass(frozen=True)
-class AdcConfig:
-    """The force-sensor A/D subsystem: 6 channels converted in sequence after sample-and-hold."""
-
-    bits: int = 12
-    range_v: float = 10.0  # bipolar input range +-range_v
-    conversion_ns: int = 60_000  # hold to last channel converted (6 x 10 us)
-
-    def __post_init__(self) -> None:
-        if self.bits not in range(8, 25):
-            raise ValueError(f"bits: 8..24, got {self.bits}")
-        if not self.range_v > 0:
-            raise ValueError(f"range_v: must be > 0, got {self.range_v}")
-        if self.conversion_ns < 0:
-            raise ValueError(f"conversion_ns: must be >= 0, got {self.conversion_ns}")
 
 
 class SampleFirmware(Firmware, Protocol):
