@@ -20,6 +20,14 @@ class Firmware(Protocol):
     def on_frame(self, can_id: int, data: bytes) -> None: ...
 
 
+class SimClock(Protocol):
+    """SimPy's clock as the emulator uses it: SimPy types `now` int | float, the emulator
+    schedules integer nanoseconds only.  `_now`, not the property, which costs a call on the
+    hottest paths."""
+
+    _now: int
+
+
 class DpmAccess(Protocol):
     """A board's side of the dual-port memory (`emulator.dpm.DpmPort`, or a test's spy)."""
 
@@ -32,18 +40,17 @@ class DpmAccess(Protocol):
 class PlantClock:
     """Brings the plant to the current simulated instant before anyone samples or drives it."""
 
-    __slots__ = ("env", "plant", "_t")
+    __slots__ = ("env", "_sim", "plant", "_t")
 
     def __init__(self, env: simpy.Environment, plant: Plant) -> None:
         self.env = env
+        self._sim = cast(SimClock, env)
         self.plant = plant
         self._t = -1
 
     def sync(self) -> Plant:
         # Every encoder read, DAC write and A/D sample comes through here (the hottest path).
-        # The property costs a call on the hottest path of the emulator; SimPy types the
-        # clock int | float, the emulator schedules integer nanoseconds only.
-        now = cast(int, self.env._now)
+        now = self._sim._now
         if now != self._t:
             self.plant.advance_to(now)
             self._t = now
@@ -56,6 +63,7 @@ class Board:
     def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, bus: Any,
                  events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32) -> None:
         self.env = env
+        self._sim = cast(SimClock, env)
         self.name = name
         self.clock = clock
         self.osc = clock.oscillator()
@@ -83,7 +91,7 @@ class Board:
         self.report("boot")
         self._installed().on_reset()
         # First tick: the first oscillator edge after boot.
-        now = cast(int, self.env._now)
+        now = self._sim._now
         period = self.osc.period_ns
         self._n = max(0, (now - self.osc.phase_ns) // period + 1)
         self._arm()
@@ -99,7 +107,7 @@ class Board:
         return fw
 
     def _arm(self) -> None:
-        delay = self.tick_time(self._n) - cast(int, self.env._now)
+        delay = self.tick_time(self._n) - self._sim._now
         self._timer.arm(delay if delay > 0 else 0)
 
     def _fire(self, _ev: simpy.Event) -> None:
@@ -123,7 +131,7 @@ class Board:
 
     # -- BoardHal ----------------------------------------------------------------------------
     def now_ns(self) -> int:
-        return self.osc.local_time(cast(int, self.env._now))
+        return self.osc.local_time(self._sim._now)
 
     def can_send(self, can_id: int, data: bytes) -> bool:
         return self.ctrl.send(Frame(can_id, bytes(data)))
@@ -132,10 +140,10 @@ class Board:
         self.ctrl.accept = frozenset(can_ids)
 
     def report(self, kind: str, **details: Any) -> None:
-        self.events.add(cast(int, self.env._now), self.name, kind, details)
+        self.events.add(self._sim._now, self.name, kind, details)
 
     def probe(self, name: str, value: float) -> None:
-        self.probes.record(f"{self.name}.{name}", cast(int, self.env._now), value)
+        self.probes.record(f"{self.name}.{name}", self._sim._now, value)
 
 
 class DpmBoard(Board):

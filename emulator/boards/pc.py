@@ -5,7 +5,7 @@ pendant."""
 from __future__ import annotations
 
 from collections import deque
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import simpy
@@ -46,7 +46,7 @@ class PcBoard(DpmBoard):
 
     def on_timer(self) -> None:
         compute = self.timing.compute_ns() + self.extra_compute_ns
-        self._busy_until = cast(int, self.env._now) + compute
+        self._busy_until = self._sim._now + compute
         self._in_tick = True
         try:
             self._installed().on_tick()
