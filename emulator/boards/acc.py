@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import Any
 
-from emulator.boards.base import Board, PlantClock
+import simpy
+
+from emulator.boards.base import Board, Firmware, PlantClock
+from emulator.boards.hwconfig import AccBoardConfig, ClockConfig
+from emulator.probes import EventLog, ProbeRecorder
 
 N_JOINTS = 5  # plant axes 0..4 are joints with encoders; 5 is the spindle
-DAC_FULL_SCALE = 32767
-DAC_VOLTS = 10.0
 
 
 def wrap32(v: int) -> int:
@@ -17,26 +19,13 @@ def wrap32(v: int) -> int:
     return ((v + 0x8000_0000) & 0xFFFF_FFFF) - 0x8000_0000
 
 
-@dataclass(frozen=True)
-class AccBoardConfig:
-    """Hardware of one ACC (the clock is configured per card in SystemConfig)."""
-
-    dac_bits: int = 16
-    dac_volts: float = DAC_VOLTS
-
-    def __post_init__(self) -> None:
-        if self.dac_bits not in range(8, 25):
-            raise ValueError(f"dac_bits: 8..24, got {self.dac_bits}")
-        if not self.dac_volts > 0:
-            raise ValueError(f"dac_volts: must be > 0, got {self.dac_volts}")
-
-
 class AccBoard(Board):
     """Implements `firmware.hal.AccHal` on top of the plant's motors and primary encoders."""
 
-    def __init__(self, *args, plant: PlantClock, axes: tuple[int, int],
-                 hw: AccBoardConfig, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, *, bus: Any,
+                 events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32,
+                 plant: PlantClock, axes: tuple[int, ...], hw: AccBoardConfig) -> None:
+        super().__init__(env, name, clock, bus, events, probes, tx_queue_len)
         self._plant = plant
         self.axes = axes
         self.hw = hw
@@ -47,10 +36,12 @@ class AccBoard(Board):
         self.dac_faults: list[list[Callable[[int], int]]] = [[], []]
         self.dac_counts = [0, 0]
         self._dac_written = [False, False]
+        # Observers of the amplifier enable wires, (ch, on) after each write (oracle taps).
+        self.amp_enable_taps: list[Callable[[int, bool], None]] = []
 
-    def start(self, firmware) -> None:
+    def start(self, firmware: Firmware) -> None:
         super().start(firmware)
-        self.on_timer = firmware.on_tick  # the servo interrupt, without Board.on_timer's hop
+        self.interrupt = firmware.on_tick  # the servo interrupt, without Board.on_timer's hop
 
     def read_encoder(self, ch: int) -> int:
         axis = self.axes[ch]
@@ -74,6 +65,8 @@ class AccBoard(Board):
 
     def set_amp_enable(self, ch: int, on: bool) -> None:
         self._plant.sync().set_amp_enable(self.axes[ch], bool(on))
+        for tap in self.amp_enable_taps:
+            tap(ch, on)
 
     def power_ok(self) -> bool:
         # The rail changes only when the relay's contacts move (which syncs the plant first),

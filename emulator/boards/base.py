@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import simpy
 
+from emulator.boards.hwconfig import ClockConfig
 from emulator.can.frame import Frame
-from emulator.clock import Oscillator
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.sched import Timer
+from plant import Plant
 
 
 class Firmware(Protocol):
@@ -20,64 +20,41 @@ class Firmware(Protocol):
     def on_frame(self, can_id: int, data: bytes) -> None: ...
 
 
-@dataclass(frozen=True)
-class ClockConfig:
-    """A board's oscillator: nominal period, frequency error and start phase."""
+class SimClock(Protocol):
+    """SimPy's clock as the emulator uses it: SimPy types `now` int | float, the emulator
+    schedules integer nanoseconds only.  `_now`, not the property, which costs a call on the
+    hottest paths."""
 
-    period_ns: int
-    ppm: float = 0.0
-    phase_ns: int = 0
-    boot_ns: int = 5_000_000  # reset released to first instruction (boot-up frame follows)
+    _now: int
 
-    def __post_init__(self) -> None:
-        if self.period_ns <= 0:
-            raise ValueError(f"period_ns: must be positive, got {self.period_ns}")
-        if not -1000.0 <= self.ppm <= 1000.0:
-            raise ValueError(f"ppm: {self.ppm} is not a crystal's error (|ppm| <= 1000)")
-        if self.phase_ns < 0:
-            raise ValueError(f"phase_ns: must be >= 0, got {self.phase_ns}")
-        if self.boot_ns < 0:
-            raise ValueError(f"boot_ns: must be >= 0, got {self.boot_ns}")
 
-    def oscillator(self) -> Oscillator:
-        return Oscillator(self.period_ns, self.ppm, self.phase_ns)
+class DpmAccess(Protocol):
+    """A board's side of the dual-port memory (`emulator.dpm.DpmPort`, or a test's spy)."""
+
+    def read(self, addr: int, n: int) -> list[int]: ...
+    def write(self, addr: int, words: list[int]) -> None: ...
+    def sem_request(self, sem: int) -> bool: ...
+    def sem_release(self, sem: int) -> None: ...
 
 
 class PlantClock:
     """Brings the plant to the current simulated instant before anyone samples or drives it."""
 
-    __slots__ = ("env", "plant", "_t")
+    __slots__ = ("env", "_sim", "plant", "_t")
 
-    def __init__(self, env: simpy.Environment, plant: Any) -> None:
+    def __init__(self, env: simpy.Environment, plant: Plant) -> None:
         self.env = env
+        self._sim = cast(SimClock, env)
         self.plant = plant
         self._t = -1
 
-    def sync(self) -> Any:
+    def sync(self) -> Plant:
         # Every encoder read, DAC write and A/D sample comes through here (the hottest path).
-        now = self.env._now  # the property costs a call on the hottest path of the emulator
+        now = self._sim._now
         if now != self._t:
             self.plant.advance_to(now)
             self._t = now
         return self.plant
-
-
-class DpmHalMixin:
-    """The DPM side of a board's HAL, delegated to its port (`self.dpm`)."""
-
-    dpm: Any
-
-    def dpm_read(self, addr: int, n: int) -> list[int]:
-        return self.dpm.read(addr, n)
-
-    def dpm_write(self, addr: int, words: list[int]) -> None:
-        self.dpm.write(addr, words)
-
-    def dpm_sem_request(self, sem: int) -> bool:
-        return self.dpm.sem_request(sem)
-
-    def dpm_sem_release(self, sem: int) -> None:
-        self.dpm.sem_release(sem)
 
 
 class Board:
@@ -86,6 +63,7 @@ class Board:
     def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, bus: Any,
                  events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32) -> None:
         self.env = env
+        self._sim = cast(SimClock, env)
         self.name = name
         self.clock = clock
         self.osc = clock.oscillator()
@@ -95,6 +73,10 @@ class Board:
         self.firmware: Firmware | None = None
         self.halted = False  # CPU stopped (crash fault): no handler runs
         self.tick_hooks: list[Callable[[], None]] = []  # run at each oscillator tick (probes)
+        # The timer interrupt's handler, called at each tick while the CPU runs: `on_timer`
+        # unless a board installs a shorter path (AccBoard: the firmware's tick handler).  A
+        # fault point: a lost interrupt replaces it for a while (pc.missed_ticks).
+        self.interrupt: Callable[[], None] = self.on_timer
         self._n = 0
         self._timer = Timer(env, self._fire)  # the timer interrupt, re-armed every tick
 
@@ -107,9 +89,9 @@ class Board:
 
     def _boot(self, _ev: simpy.Event) -> None:
         self.report("boot")
-        self.firmware.on_reset()
+        self._installed().on_reset()
         # First tick: the first oscillator edge after boot.
-        now = self.env.now
+        now = self._sim._now
         period = self.osc.period_ns
         self._n = max(0, (now - self.osc.phase_ns) // period + 1)
         self._arm()
@@ -118,14 +100,20 @@ class Board:
         """True time of timer tick n (subclasses add interrupt latency)."""
         return self.osc.tick_time(n)
 
+    def _installed(self) -> Firmware:
+        fw = self.firmware
+        if fw is None:
+            raise RuntimeError(f"{self.name}: no firmware installed (Board.start)")
+        return fw
+
     def _arm(self) -> None:
-        delay = self.tick_time(self._n) - self.env._now
+        delay = self.tick_time(self._n) - self._sim._now
         self._timer.arm(delay if delay > 0 else 0)
 
     def _fire(self, _ev: simpy.Event) -> None:
         self._n += 1
         if not self.halted:
-            self.on_timer()
+            self.interrupt()
         # Observers of the oscillator (the ground-truth probe) keep running when the CPU has
         # crashed: a halted board must not blind the oracles.
         for hook in self.tick_hooks:
@@ -134,15 +122,16 @@ class Board:
 
     def on_timer(self) -> None:
         """The timer interrupt: by default the firmware's tick handler."""
-        self.firmware.on_tick()
+        self._installed().on_tick()
 
     def _on_frame(self, frame: Frame, _t_ns: int) -> None:
-        if not self.halted and self.firmware is not None:
-            self.firmware.on_frame(frame.can_id, frame.data)
+        fw = self.firmware
+        if not self.halted and fw is not None:
+            fw.on_frame(frame.can_id, frame.data)
 
     # -- BoardHal ----------------------------------------------------------------------------
     def now_ns(self) -> int:
-        return self.osc.local_time(self.env._now)
+        return self.osc.local_time(self._sim._now)
 
     def can_send(self, can_id: int, data: bytes) -> bool:
         return self.ctrl.send(Frame(can_id, bytes(data)))
@@ -151,7 +140,30 @@ class Board:
         self.ctrl.accept = frozenset(can_ids)
 
     def report(self, kind: str, **details: Any) -> None:
-        self.events.add(self.env.now, self.name, kind, details)
+        self.events.add(self._sim._now, self.name, kind, details)
 
     def probe(self, name: str, value: float) -> None:
-        self.probes.record(f"{self.name}.{name}", self.env.now, value)
+        self.probes.record(f"{self.name}.{name}", self._sim._now, value)
+
+
+class DpmBoard(Board):
+    """A board with a dual-port memory port (the SP and the PC): the DPM side of its HAL,
+    delegated to the port `self.dpm` (replaceable: tests put spies there)."""
+
+    def __init__(self, env: simpy.Environment, name: str, clock: ClockConfig, bus: Any,
+                 events: EventLog, probes: ProbeRecorder, tx_queue_len: int = 32, *,
+                 dpm: DpmAccess) -> None:
+        super().__init__(env, name, clock, bus, events, probes, tx_queue_len)
+        self.dpm = dpm
+
+    def dpm_read(self, addr: int, n: int) -> list[int]:
+        return self.dpm.read(addr, n)
+
+    def dpm_write(self, addr: int, words: list[int]) -> None:
+        self.dpm.write(addr, words)
+
+    def dpm_sem_request(self, sem: int) -> bool:
+        return self.dpm.sem_request(sem)
+
+    def dpm_sem_release(self, sem: int) -> None:
+        self.dpm.sem_release(sem)
