@@ -61,7 +61,9 @@ def test_bench_quick_prints_the_scenario_entry(capsys) -> None:
                         move["events_per_s"] / move["baseline_events_per_s"])
     assert out["system_vs_bare_event_rate"] == move["efficiency_events"]
     assert out["compiled_kernel"] in {"numba", "python"}
-    assert out["compiled_modules"] == []  # the suite runs the sources (editable install)
+    import firmware.acc  # compiled in a wheel build, the source in an editable install
+
+    assert ("firmware.acc" in out["compiled_modules"]) == firmware.acc.__file__.endswith(".so")
 
 
 def test_bench_refuses_an_unknown_scenario(capsys) -> None:

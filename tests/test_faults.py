@@ -131,13 +131,13 @@ def test_dac_offset_shifts_the_amplifier_input_by_its_volts():
     system, _ = _system("dac.offset:axis=theta2,offset_v=1.5@t=0")
     system.run(1_000_000)
     acc = system.accs[0]
-    wire: list[tuple[int, float]] = []  # what reaches the amplifier input
-    drive = system.plant.set_amp_input
-    system.plant.set_amp_input = lambda axis, v: (wire.append((axis, v)), drive(axis, v))
     acc.write_dac(1, 1000)
     vpc = acc.hw.dac_volts / ((1 << (acc.hw.dac_bits - 1)) - 1)
     assert acc.dac_counts[1] == 1000 + round(1.5 / vpc)
-    assert wire == [(AXIS_INDEX["theta2"], pytest.approx((1000 + round(1.5 / vpc)) * vpc))]
+    # What reached the amplifier input, as the drive latched it (a spy on the plant's method
+    # would miss the call where the board and the plant are compiled: mypyc calls it natively).
+    latched = system.plant._drives._requested[AXIS_INDEX["theta2"]]
+    assert latched == pytest.approx((1000 + round(1.5 / vpc)) * vpc)
 
 
 def test_adc_offset_shifts_the_counts_by_the_converters_gain():
