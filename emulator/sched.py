@@ -10,18 +10,28 @@ tests/test_sched.py checks the ordering against real Timeouts.
 `Timer` is the same for a callback that re-arms itself instant after instant (a board's
 timer interrupt): one event, scheduled again each time once SimPy has processed it, instead
 of a new one per instant.
+
+`SimClock` is how the emulator reads SimPy's clock: integer nanoseconds, from `_now`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import simpy
 from simpy.core import NORMAL
 from simpy.events import Event, EventPriority
 
 _new = object.__new__
+
+
+class SimClock(Protocol):
+    """SimPy's clock as the emulator uses it: SimPy types `now` int | float, the emulator
+    schedules integer nanoseconds only.  `_now`, not the property, which costs a call on the
+    hottest paths.  Use: `cast(SimClock, env)._now`, the cast done once."""
+
+    _now: int
 
 
 def call_later(env: simpy.Environment, delay_ns: int, fn: Callable[[Event], None],

@@ -32,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 
 from plant.config import FEMUR_DEFAULT_POSE, FemurBlockSpec
-from plant.posed import rotation_zyx
+from plant.posed import apply, rotation_zyx
 
 
 def _box(points: list[tuple[float, float, float]]) -> tuple[float, ...]:
@@ -143,10 +143,7 @@ class Bone:
         if self._moved is None:
             return (float(p[0]), float(p[1]), float(p[2]))
         r, o = self._moved
-        r0, r1, r2 = r[0], r[1], r[2]
-        return (r0[0] * p[0] + r0[1] * p[1] + r0[2] * p[2] + o[0],
-                r1[0] * p[0] + r1[1] * p[1] + r1[2] * p[2] + o[1],
-                r2[0] * p[0] + r2[1] * p[1] + r2[2] * p[2] + o[2])
+        return apply(r, o, p)
 
     def to_bone(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """A base-frame point in the bone's frame (R^T (p - o))."""

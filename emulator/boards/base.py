@@ -10,7 +10,7 @@ import simpy
 from emulator.boards.hwconfig import ClockConfig
 from emulator.can.frame import Frame
 from emulator.probes import EventLog, ProbeRecorder
-from emulator.sched import Timer
+from emulator.sched import SimClock, Timer
 from plant import Plant
 
 
@@ -18,14 +18,6 @@ class Firmware(Protocol):
     def on_reset(self) -> None: ...
     def on_tick(self) -> None: ...
     def on_frame(self, can_id: int, data: bytes) -> None: ...
-
-
-class SimClock(Protocol):
-    """SimPy's clock as the emulator uses it: SimPy types `now` int | float, the emulator
-    schedules integer nanoseconds only.  `_now`, not the property, which costs a call on the
-    hottest paths."""
-
-    _now: int
 
 
 class DpmAccess(Protocol):

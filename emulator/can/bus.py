@@ -23,7 +23,7 @@ from simpy.core import NORMAL
 from simpy.events import Event
 
 from emulator.clock import DEFAULT_EPOCH_NS
-from emulator.sched import call_later
+from emulator.sched import SimClock, call_later
 
 from .bitrate import bit_time_ns
 from .controller import (
@@ -66,6 +66,7 @@ class CanBus:
                  epoch_ns: int = DEFAULT_EPOCH_NS, name: str = "can0") -> None:
         self.bit_ns = bit_time_ns(bitrate)  # ValueError naming a bad rate (or a float)
         self.env = env
+        self._sim = cast(SimClock, env)
         self.bitrate = cast(int, bitrate)  # an int bit_time_ns accepted
         self.epoch_ns = int(epoch_ns)
         self.name = name
@@ -161,8 +162,8 @@ class CanBus:
     # --- scheduling -------------------------------------------------------------------------
 
     def now_ns(self) -> int:
-        """Simulated time: integer nanoseconds (SimPy's hints say int | float)."""
-        return cast(int, self.env.now)
+        """Simulated time: integer nanoseconds (`emulator.sched.SimClock`)."""
+        return self._sim._now
 
     def _call(self, delay: int, priority: int, fn: Callable[[Event], None],
               value: Any = None) -> None:
