@@ -108,6 +108,8 @@ class Run:
     queued: list[tuple[int, int, Frame]] = field(default_factory=list)  # (t, node, frame)
     dropped: list[Frame] = field(default_factory=list)
     attempts: list[tuple[int, str, Frame, bool]] = field(default_factory=list)  # t_sof, ...
+    # (t_sof, receiver): attempts whose only detector was an error-passive receiver
+    lost: set[tuple[int, str]] = field(default_factory=set)
     wire: list[tuple[int, Frame | None]] = field(default_factory=list)  # end, frame or error
     done: dict[str, list[tuple[int, Frame]]] = field(default_factory=dict)
     received: dict[str, list[tuple[int, Frame]]] = field(default_factory=dict)
@@ -164,6 +166,12 @@ def simulate(bitrate: int, n: int, items: list[Item], flt: Faults | None) -> Run
                     others = [x for x in run.names if x != tx.name]
                     detector = "tx" if det < 2 else "all" if det < 4 else others[det % len(others)]
                     err = BitError(max(1, where * n_crc // 64), detector=detector)
+                    if detector in run.names and \
+                            ctrls[run.names.index(detector)].state == ERROR_PASSIVE:
+                        # ISO 11898-1: a passive receiver's error flag is recessive, so the
+                        # frame completes for everyone else and only that receiver drops it.
+                        fail = False
+                        run.lost.add((t_ns, detector))
             run.attempts.append((t_ns, tx.name, frame, fail))
             return err
 
@@ -203,7 +211,7 @@ def state_at(run: Run, name: str, t: int) -> str:
 def check_delivery(run: Run) -> None:
     """Every accepted, undropped frame is sent exactly once; each sender's frames of one ID
     leave in the order they were queued; each receiver gets every frame of the others once
-    (except while it is bus-off)."""
+    (except while it is bus-off, or when its own error flag was passive)."""
     wire = [(t, f) for t, f in run.wire if f is not None]
     for i, name in enumerate(run.names):
         mine = [f for _, node, f in run.queued if node == i]
@@ -219,9 +227,11 @@ def check_delivery(run: Run) -> None:
         for t, _f in run.done[name]:
             senders[t] = name
     assert len(senders) == len(wire) == sum(len(d) for d in run.done.values())
+    sof = {t_end: a[0] for a, (t_end, f) in zip(run.attempts, run.wire, strict=True) if f}
     for name in run.names:
         expected = [(t, f) for t, f in wire
-                    if senders[t] != name and state_at(run, name, t) != BUS_OFF]
+                    if senders[t] != name and state_at(run, name, t) != BUS_OFF
+                    and (sof[t], name) not in run.lost]
         assert run.received[name] == expected, f"{name}: receptions"
 
 
@@ -317,3 +327,18 @@ def test_traffic_with_bit_errors_and_drops(case: tuple[int, int, list[Item]],
     check_confinement(run)
     failed = sum(1 for *_, fail in run.attempts if fail)
     assert sum(1 for _, f in run.wire if f is None) == failed
+
+
+def test_passive_receiver_loses_only_its_own_copy() -> None:
+    """The case hypothesis found: at 1 Mbit/s a receiver that alone detects an error on
+    every attempt becomes error passive after 15 error frames (REC 128 and more); on the 16th
+    attempt its flag is recessive, so the frame completes for the sender and is lost by that
+    receiver only (ISO 11898-1's passive error flag)."""
+    frame = Frame(0, b"", rtr=True, dlc=0)
+    run = simulate(1_000_000, 2, [Item(0, frame, 0)],
+                   Faults(clear_ns=375_001, errors=[(True, 1, 4)], victim=None))
+    assert [s for _, s in run.states["N1"]] == [ERROR_ACTIVE, ERROR_PASSIVE]
+    assert [f for _, f in run.wire if f is not None] == [frame]
+    assert run.received["N1"] == [] and len(run.lost) == 1
+    check_delivery(run)
+    check_wire(run)
