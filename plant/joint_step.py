@@ -1,4 +1,4 @@
-"""The arm's integration step (joints and output side), compiled when numba is installed.
+"""The arm's integration step (joints and output side), compiled by mypyc or by numba.
 
 `joint_step` is one semi-implicit Euler step of length h of the five joints: the spring
 torque, the motor side (viscous friction implicit, Coulomb friction and the brake an exact
@@ -8,11 +8,17 @@ same source runs as Python (on lists) and compiled by numba (on float64 arrays):
 arithmetic is the same operations in the same order, no fast-math, so both give the same bits
 (tests/test_joint_step.py checks it).
 
-`KERNEL` says which one `Plant` uses, chosen by the environment variable ROBODOC_EMU_KERNEL:
-"auto" (the default) compiles the step when numba imports (a run-time dependency) and runs
-the plain step otherwise; "numba" asks for the compiled step (a warning and the plain
-step without numba); "python" forces the plain step; any other value is an error
-(`plant.kernel_env.KernelChoiceError`; one line and exit status 2 from the command line).
+In a wheel build (`pip install .`) mypyc compiles this module with the others
+(docs/performance.md, "The compiled build"): `joint_step` is then machine code on lists,
+called without numba's dispatch or a copy of the state, and every setting runs it (`KERNEL`
+is "mypyc"; "numba" warns, since numba compiles Python source and cannot take it).
+
+Where the sources run (an editable install), `KERNEL` says which one `Plant` uses, chosen by
+the environment variable ROBODOC_EMU_KERNEL: "auto" (the default) compiles the step when
+numba imports (a run-time dependency) and runs the plain step otherwise; "numba" asks for the
+compiled step (a warning and the plain step without numba); "python" forces the plain step;
+any other value is an error (`plant.kernel_env.KernelChoiceError`; one line and exit status 2
+from the command line).
 The choice is made on the first use of `step` or `KERNEL`, not at import.  With numba's
 on-disk cache (`cache=True`, in NUMBA_CACHE_DIR, by default `numba_cache_dir()`) a run pays
 the import and a cache load, about 1 s of CPU, which the compiled step wins back within the
@@ -35,10 +41,12 @@ ARM = 5 * JOINT_STRIDE  # ia, ib, id, w_z, m_z, j_roll, j_pitch, w_pitch
 N_CONST = ARM + 8
 
 
-def joint_step(s: Any, u: Any, e: Any, c: Any, h: float) -> None:
+def joint_step(s: list[float], u: list[float], e: tuple[float, float, float, float, float],
+               c: list[float], h: float) -> None:
     """One step of length h (s) of the state s (q[5], v[5], motor q[5], motor v[5]) under the
     drive inputs u (torque[5], friction capacity[5]) and the tool loads e (generalised forces,
-    5), with the constants c (layout above).  In place."""
+    5), with the constants c (layout above).  In place.  The types are those of the plain and
+    the mypyc-compiled step; numba's compilation takes float64 arrays for s, u and c."""
     ts0 = ts1 = ts2 = ts3 = ts4 = 0.0
     for i in range(5):
         o = i * JOINT_STRIDE
@@ -110,9 +118,20 @@ def numba_cache_dir() -> Path:
     return Path(base) / "robodoc-emulator" / "numba"
 
 
+# True in a wheel build that compiled this module with mypyc (docs/performance.md): then
+# `joint_step` is machine code already, and numba, which compiles Python source, cannot take it.
+MYPYC = __file__.endswith((".so", ".pyd"))
+
+
 def _compile(choice: str) -> tuple[Any, str]:
-    """The step for a ROBODOC_EMU_KERNEL value, and its name ("python" or "numba")."""
+    """The step for a ROBODOC_EMU_KERNEL value, and its name ("python", "mypyc" or "numba")."""
     choice = kernel_choice({ENV_VAR: choice})  # KernelChoiceError for a value naming none
+    if MYPYC:
+        if choice == "numba":
+            warnings.warn("ROBODOC_EMU_KERNEL=numba but this build compiled the joint step "
+                          "with mypyc, which numba cannot recompile: the mypyc step runs",
+                          stacklevel=2)
+        return joint_step, "mypyc"
     if choice == "python":
         return joint_step, "python"
     # numba's cache beside this file would outlive `pip uninstall` (files it did not install):
@@ -156,8 +175,9 @@ def __getattr__(name: str) -> Any:
 
 
 def vector(n: int) -> Any:
-    """A zeroed vector of n floats of the kind `step` takes: a float64 array for the compiled
-    kernel, a list for the plain one (plain Python on numpy scalars would be slower still)."""
+    """A zeroed vector of n floats of the kind `step` takes: a float64 array for numba's
+    kernel, a list for the plain and the mypyc one (plain Python on numpy scalars would be
+    slower still)."""
     if (globals().get("KERNEL") or __getattr__("KERNEL")) == "numba":
         import numpy as np
 

@@ -4,7 +4,8 @@
 compiled`) with mypyc; the test suite runs the sources (editable install).  This test builds
 the compiled modules into a copy of the tree, checks that the copy really imports them as
 extension modules, and compares a run's trace and time series byte for byte with the same
-run on the sources, at a seed no other test uses."""
+run on the sources, at a seed no other test uses (the copy runs the mypyc-compiled joint step,
+the sources numba's compilation of the same function)."""
 
 from __future__ import annotations
 
@@ -61,12 +62,16 @@ def test_the_compiled_build_writes_the_same_trace_bytes(tmp_path: Path) -> None:
              "from harness.bench import compiled_modules\n"
              "for m in sys.argv[1:]:\n"
              "    print(importlib.import_module(m).__file__)\n"
+             "from plant import joint_step\n"
+             "print(joint_step.KERNEL, 'numba' in sys.modules)\n"
              "print(','.join(compiled_modules()))\n")
     lines = subprocess.run([sys.executable, "-c", probe, *names], cwd=tree, env=env,
-                           check=True, capture_output=True, text=True).stdout.split()
-    for name, f in zip(names, lines[:-1], strict=True):
+                           check=True, capture_output=True, text=True).stdout.split("\n")
+    for name, f in zip(names, lines[:len(names)], strict=True):
         assert f.endswith(".so") and f.startswith(str(tree)), (name, f)
-    assert lines[-1].split(",") == sorted(names)  # what `bench` reports as compiled
+    # the mypyc-compiled joint step runs, and numba is not even imported
+    assert lines[len(names)] == "mypyc False"
+    assert lines[len(names) + 1].split(",") == sorted(names)  # what `bench` reports
 
     _run(tree, tmp_path / "compiled", env)
     plain_env = {**os.environ, "PYTHONPATH": str(ROOT),

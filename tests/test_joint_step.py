@@ -112,12 +112,32 @@ def test_compiled_step_gives_the_plain_steps_bits() -> None:
 
 def test_kernel_choice_is_reported() -> None:
     """KERNEL names the step in use, and `vector` gives the kind that step takes."""
-    assert joint_step.KERNEL in {"numba", "python"}
+    assert joint_step.KERNEL in {"numba", "python", "mypyc"}
+    assert (joint_step.KERNEL == "mypyc") == joint_step.MYPYC
     v = joint_step.vector(3)
-    assert isinstance(v, list if joint_step.KERNEL == "python" else np.ndarray)
+    assert isinstance(v, np.ndarray if joint_step.KERNEL == "numba" else list)
     assert list(v) == [0.0, 0.0, 0.0]
 
 
+def test_a_mypyc_build_runs_its_own_step_whatever_the_setting(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Compiled by mypyc, the module's step is the kernel: auto and python take it without
+    importing numba, numba warns (it cannot recompile machine code), a bad value still fails."""
+    import warnings
+
+    monkeypatch.setattr(joint_step, "MYPYC", True)
+    monkeypatch.setitem(sys.modules, "numba", None)  # an import of numba would fail
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert joint_step._compile("auto") == (joint_step.joint_step, "mypyc")
+        assert joint_step._compile("python") == (joint_step.joint_step, "mypyc")
+    with pytest.warns(UserWarning, match="compiled the joint step with mypyc"):
+        assert joint_step._compile("numba") == (joint_step.joint_step, "mypyc")
+    with pytest.raises(KernelChoiceError, match="ROBODOC_EMU_KERNEL='fortran'"):
+        joint_step._compile("fortran")
+
+
+@pytest.mark.skipif(joint_step.MYPYC, reason="the sources' kernel choice (a mypyc build has one)")
 def test_kernel_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     """ROBODOC_EMU_KERNEL: python forces the plain step; auto compiles when numba imports and
     falls back silently when it does not; numba without numba warns; anything else is an error."""
