@@ -20,6 +20,7 @@ latched trips (`firmware.sp_monitors.TripLatches`); docs/safety.md lists them al
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
@@ -68,7 +69,8 @@ _FORCE_MAG_SCALE = _FORCE_MAG.scale
 _FORCE_MAG_MAX = (1 << _FORCE_MAG.length) - 1
 _TORQUE_SCALE_NM = dm.TORQUE_SCALE_NM
 # DPM force block words per count: three forces, three torques.
-_WORD_SCALE = (_FORCE_SCALE_N,) * 3 + (_TORQUE_SCALE_NM,) * 3
+_WORD_SCALE: Final[tuple[float, ...]] = (_FORCE_SCALE_N,) * 3 + (_TORQUE_SCALE_NM,) * 3
+_CHANNELS: Final[int] = 6  # Fx Fy Fz Mx My Mz
 
 
 def _w16(v: int) -> int:
@@ -90,8 +92,18 @@ class SafetyFirmware:
                             sp_dictionary(cfg))
         lsb = cfg.ad_range_v / (1 << (cfg.ad_bits - 1))
         self._lsb_v = lsb
-        self._gain = cfg.force_gain
-        self._off = cfg.force_offset_v
+        self._gain: tuple[float, ...] = cfg.force_gain
+        self._off: tuple[float, ...] = cfg.force_offset_v
+        # What the 1 kHz sample reads of the configuration, as typed attributes: the config
+        # is a frozen, interpreted dataclass (each of its attribute reads a dict lookup) that
+        # nothing replaces after construction.
+        self._stop_th: float = cfg.stop_threshold_n
+        self._pause_default_th: float = cfg.pause_threshold_default_n
+        self._relay_open_timeout_ns: int = cfg.relay_open_timeout_ns
+        self._pc_watchdog_ns: int = cfg.pc_watchdog_ns
+        self._pc_watchdog_trips_relay: bool = cfg.pc_watchdog_trips_relay
+        self._acc_hb_timeout_ns: int = cfg.acc_heartbeat_timeout_ns
+        self._sync_timeout_ns: int = cfg.sync_timeout_ns
         self._enc_a = cm.message("SP_ENC_A").codec
         self._enc_b = cm.message("SP_ENC_B").codec
         self._status_codec = cm.message("SP_STATUS").codec
@@ -157,11 +169,11 @@ class SafetyFirmware:
         (`_watchdog`, `_update_permit`, `status_word`), shared with the CAN-side handlers.
         """
         hal = self.hal
-        cfg = self.cfg
-        lsb = self._lsb_v
-        f = tuple((n * lsb - o) * g for n, o, g in zip(counts, self._off, self._gain,
-                                                        strict=True))
-        self.force = f
+        if len(counts) != _CHANNELS:
+            raise ValueError(f"on_sample: {_CHANNELS} counts expected, got {len(counts)}")
+        lsb, off, gain = self._lsb_v, self._off, self._gain
+        f = [(counts[i] * lsb - off[i]) * gain[i] for i in range(_CHANNELS)]
+        self.force = tuple(f)
         f0, f1, f2 = f[0], f[1], f[2]
         mag = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
         self.force_mag_n = mag
@@ -171,7 +183,7 @@ class SafetyFirmware:
         # Stop first: nothing below may delay opening the relay.  Stop iff |F| >= threshold,
         # the exact complement of the permit's |F| < threshold.
         power = hal.power_sensed()
-        stop_th = cfg.stop_threshold_n
+        stop_th = self._stop_th
         if self.stop and not power:
             self._stop_power_off = True
         if mag >= stop_th:
@@ -188,7 +200,7 @@ class SafetyFirmware:
             self.stop = False
             self.nmt.emcy.clear(key="force_stop")
         if (self.stop and power and not self._stop_power_off and not self._relay_stuck_reported
-                and now - self._stop_ns > cfg.relay_open_timeout_ns):
+                and now - self._stop_ns > self._relay_open_timeout_ns):
             # The permit is low but the rail is still live: welded relay.  The stop stays
             # latched (the PC keeps seeing STOP) until power has really been off.
             self._relay_stuck_reported = True
@@ -202,7 +214,7 @@ class SafetyFirmware:
         if self.trips.active:
             self.trips.release(power)
         self._update_permit(mag)
-        pause_th = pause_raw * _FORCE_SCALE_N if pause_raw else cfg.pause_threshold_default_n
+        pause_th = pause_raw * _FORCE_SCALE_N if pause_raw else self._pause_default_th
         check = bool(control & CONTROL_PAUSE_CHECK)
         clear = bool(control & CONTROL_CLEAR_PAUSE)
         if clear and not self._clear_prev:
@@ -221,11 +233,15 @@ class SafetyFirmware:
         if hal.dpm_sem_request(SEM_FORCE):
             seq = self.seq = (self.seq + 1) & 0xFFFF
             t_us = (now // 1000) & 0xFFFF_FFFF
+            # Time, raw counts, scaled values (dpm_map.py: FORCE_T_LO .. FORCE_FT + 5).
+            block = [t_us & 0xFFFF, t_us >> 16]
+            for n in counts:
+                block.append(n & 0xFFFF)
+            for i in range(_CHANNELS):
+                block.append(_sat16(round(f[i] / _WORD_SCALE[i])))
             # Seqlock order: trailing copy first, data, leading sequence word last (dpm_map.py).
             hal.dpm_write(FORCE_SEQ_END, [seq])
-            hal.dpm_write(FORCE_T_LO, [
-                t_us & 0xFFFF, t_us >> 16, *(n & 0xFFFF for n in counts),
-                *(_sat16(round(v / s)) for v, s in zip(f, _WORD_SCALE, strict=True))])
+            hal.dpm_write(FORCE_T_LO, block)
             hal.dpm_write(FORCE_SEQ, [seq])
             hal.dpm_sem_release(SEM_FORCE)
         else:
@@ -275,27 +291,27 @@ class SafetyFirmware:
             self._pc_hb = pc_hb
             self.trips.cause_gone("pc_watchdog")
             return
-        if (self.cfg.pc_watchdog_ns and self._pc_hb_ns
-                and now - self._pc_hb_ns > self.cfg.pc_watchdog_ns):
-            self.trips.trip("pc_watchdog", self.cfg.pc_watchdog_trips_relay,
+        limit = self._pc_watchdog_ns
+        if limit and self._pc_hb_ns and now - self._pc_hb_ns > limit:
+            self.trips.trip("pc_watchdog", self._pc_watchdog_trips_relay,
                             (EMCY_PC_WATCHDOG, 0xFF, 0), silent_ns=now - self._pc_hb_ns)
 
     def _timeouts(self, now: int) -> None:
         """Heartbeat consumers of the ACCs and the SYNC watchdog (armed by a first frame)."""
-        cfg = self.cfg
-        limit = cfg.acc_heartbeat_timeout_ns
+        limit = self._acc_hb_timeout_ns
         if limit:
             for node, t in self._hb_ns.items():
                 if now - t > limit:
                     self.trips.trip(f"{cm.NODE_NAMES[node]}_heartbeat", True,
                                     (EMCY_HEARTBEAT_LOST, 0xFF, node), node=node,
                                     silent_ns=now - t)
-        if cfg.sync_timeout_ns and self._sync_ns and now - self._sync_ns > cfg.sync_timeout_ns:
+        sync_limit = self._sync_timeout_ns
+        if sync_limit and self._sync_ns and now - self._sync_ns > sync_limit:
             self.trips.trip("sync_lost", True, (EMCY_SYNC_LOST, 0xFF, 0),
                             silent_ns=now - self._sync_ns)
 
     def _update_permit(self, mag: float) -> None:
-        ok = self._have_sample and mag < self.cfg.stop_threshold_n and not self.trips.holds_relay
+        ok = self._have_sample and mag < self._stop_th and not self.trips.holds_relay
         if ok != self.permit:
             self.permit = ok
             self.hal.set_relay_permit(ok)
