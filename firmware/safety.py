@@ -71,6 +71,10 @@ _TORQUE_SCALE_NM = dm.TORQUE_SCALE_NM
 # DPM force block words per count: three forces, three torques.
 _WORD_SCALE: Final[tuple[float, ...]] = (_FORCE_SCALE_N,) * 3 + (_TORQUE_SCALE_NM,) * 3
 _CHANNELS: Final[int] = 6  # Fx Fy Fz Mx My Mz
+# The force block's data words, FORCE_T_LO .. FORCE_FT + 5, and where counts and values start.
+_DATA_WORDS: Final[int] = dm.FORCE_FT + _CHANNELS - FORCE_T_LO
+_RAW_AT: Final[int] = dm.FORCE_RAW - FORCE_T_LO
+_FT_AT: Final[int] = dm.FORCE_FT - FORCE_T_LO
 
 
 def _w16(v: int) -> int:
@@ -178,11 +182,12 @@ class SafetyFirmware:
         mag = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
         self.force_mag_n = mag
         self.samples += 1
-        now = hal.now_ns()
+        # Typed (the HAL is not): what is computed from them below is native arithmetic.
+        now: int = hal.now_ns()
 
         # Stop first: nothing below may delay opening the relay.  Stop iff |F| >= threshold,
         # the exact complement of the permit's |F| < threshold.
-        power = hal.power_sensed()
+        power: bool = hal.power_sensed()
         stop_th = self._stop_th
         if self.stop and not power:
             self._stop_power_off = True
@@ -208,7 +213,8 @@ class SafetyFirmware:
         self._have_sample = True
 
         # What the PC wrote: thresholds, control bits, its heartbeat (one block read).
-        pause_raw, guard_raw, control, pc_hb = hal.dpm_read(PC_PAUSE_THRESHOLD, 4)
+        pc_words: list[int] = hal.dpm_read(PC_PAUSE_THRESHOLD, 4)
+        pause_raw, guard_raw, control, pc_hb = pc_words
         self._watchdog(pc_hb, now)
         self._timeouts(now)
         if self.trips.active:
@@ -234,11 +240,12 @@ class SafetyFirmware:
             seq = self.seq = (self.seq + 1) & 0xFFFF
             t_us = (now // 1000) & 0xFFFF_FFFF
             # Time, raw counts, scaled values (dpm_map.py: FORCE_T_LO .. FORCE_FT + 5).
-            block = [t_us & 0xFFFF, t_us >> 16]
-            for n in counts:
-                block.append(n & 0xFFFF)
+            block = [0] * _DATA_WORDS
+            block[0] = t_us & 0xFFFF
+            block[1] = t_us >> 16
             for i in range(_CHANNELS):
-                block.append(_sat16(round(f[i] / _WORD_SCALE[i])))
+                block[_RAW_AT + i] = counts[i] & 0xFFFF
+                block[_FT_AT + i] = _sat16(round(f[i] / _WORD_SCALE[i]))
             # Seqlock order: trailing copy first, data, leading sequence word last (dpm_map.py).
             hal.dpm_write(FORCE_SEQ_END, [seq])
             hal.dpm_write(FORCE_T_LO, block)

@@ -13,7 +13,7 @@ from emulator.boards.base import DpmAccess, DpmBoard, Firmware, PlantClock
 from emulator.boards.hwconfig import AdcConfig, ClockConfig
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
-from emulator.sched import call_later
+from emulator.sched import Timer, call_later
 
 
 class SampleFirmware(Firmware, Protocol):
@@ -46,6 +46,9 @@ class SafetyBoard(DpmBoard):
         self.encoder_faults: list[list[Callable[[int], int]]] = [[] for _ in range(5)]
         self._converting: deque[tuple[int, ...]] = deque()  # held samples being converted
         self._conversion_ns = adc.conversion_ns
+        # Conversion complete: one reused event while no other conversion is in flight (the
+        # usual case, conversion time < A/D period), `call_later` for any that overlaps it.
+        self._conversion = Timer(env, self._converted)
         self._on_sample: Callable[[tuple[int, ...]], None] = _no_sample
 
     def quantise(self, volts: list[float] | tuple[float, ...]) -> list[int]:
@@ -63,8 +66,12 @@ class SafetyBoard(DpmBoard):
         counts = self.quantise(volts)
         for g in self.count_faults:
             counts = g(counts)
-        self._converting.append(tuple(counts))
-        call_later(self.env, self._conversion_ns, self._converted)
+        converting = self._converting
+        converting.append(tuple(counts))
+        if len(converting) == 1:  # nothing else in flight: the timer's event is free
+            self._conversion.arm(self._conversion_ns)
+        else:
+            call_later(self.env, self._conversion_ns, self._converted)
 
     def start(self, firmware: Firmware) -> None:
         super().start(firmware)
