@@ -1,6 +1,8 @@
 """Dual-port memory: per-port access time, torn blocks without the semaphore, none with it."""
 
+import bisect
 import itertools
+import random
 
 from emulator.dpm import DpmConfig, DualPortMemory
 
@@ -84,3 +86,59 @@ def test_semaphore_reads_are_never_torn_at_any_phase():
         words = pc.read(0, 15)
         pc.sem_release(0)
         assert len(set(words)) == 1, (offset, words)
+
+
+class _HistoryModel:
+    """The word store as first written: per word the full list of (commit time, value),
+    oldest first, cut to the last committed entry and the new one when a write finds no
+    write pending.  `DualPortMemory` keeps the common case in fixed fields instead; it must
+    read the same at every instant."""
+
+    def __init__(self, words: int) -> None:
+        self.hist = [[(0, 0)] for _ in range(words)]
+
+    def write(self, addr: int, words: list[int], t: int, step: int, now: int) -> None:
+        for a, w in enumerate(words, addr):
+            t += step
+            h = self.hist[a]
+            if h[-1][0] <= now:
+                self.hist[a] = [h[-1], (t, w & 0xFFFF)]
+            else:
+                bisect.insort(h, (t, w & 0xFFFF))
+
+    def read(self, addr: int, t: int) -> int:
+        value = 0
+        for t_commit, v in self.hist[addr]:
+            if t_commit > t:
+                break
+            value = v
+        return value
+
+
+def test_word_store_reads_as_the_full_history_at_every_instant():
+    """Random overlapping block writes and reads from both ports (and a zero access time,
+    where writes commit at the same instant): every port read, and every word at instants
+    around now, equals what the full history gives."""
+    for sp_ns, pc_ns in ((SP_NS, PC_NS), (0, PC_NS), (700, 0)):
+        rng = random.Random(sp_ns * 7 + pc_ns)
+        clock = Clock()
+        mem = DualPortMemory(DpmConfig(sp_access_ns=sp_ns, pc_access_ns=pc_ns), clock)
+        ports = {"SP": mem.port("SP", sp_ns), "PC": mem.port("PC", pc_ns)}
+        model = _HistoryModel(16)
+        for _ in range(3000):
+            clock.t += rng.choice((0, 0, 100, 300, 1_000, 2_500, 10_000))
+            port = ports[rng.choice(("SP", "PC"))]
+            addr, n = rng.randrange(12), rng.randint(1, 4)
+            if rng.random() < 0.5:
+                words = [rng.randrange(-3, 70_000) for _ in range(n)]
+                t = max(port.busy_until_ns, clock.t)
+                model.write(addr, words, t, port.access_ns, clock.t)
+                port.write(addr, words)
+            else:
+                t = max(port.busy_until_ns, clock.t)
+                expected = [model.read(addr + i, t + (i + 1) * port.access_ns)
+                            for i in range(n)]
+                assert port.read(addr, n) == expected
+            for a in range(16):
+                for t in (clock.t - 1_500, clock.t, clock.t + 700, clock.t + 5_000):
+                    assert mem._read_word("x", a, t) == model.read(a, t), (a, t)
