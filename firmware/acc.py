@@ -26,6 +26,7 @@ so they stay right for whatever plant numbers the harness passes.  The configura
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from firmware import canmatrix as cm
 from firmware.acc_config import AccChannelConfig, AccConfig
@@ -33,7 +34,8 @@ from firmware.canopen import NmtSlave
 from firmware.objdict import acc_dictionary
 from firmware.registers import wrap_delta32
 
-_OPERATIONAL = cm.STATE_OPERATIONAL
+_OPERATIONAL: Final = cm.STATE_OPERATIONAL
+_DAC_UNKNOWN: Final = 1 << 40  # `_Channel.dac` before the first write: no code equals it
 
 # Fault bits per channel (latched until a fault-reset edge).
 FAULT_FOLLOWING = 1
@@ -80,7 +82,7 @@ class _Channel:
         self.limit_min = cfg.limit_min
         self.limit_max = cfg.limit_max
         self.v_trip = overspeed_factor * cfg.v_max
-        self.dac: int | None = None  # last DAC counts written (None: unknown, always write)
+        self.dac = _DAC_UNKNOWN  # last DAC counts written (unknown: the next write goes out)
         self.probe_ferr = f"{cfg.name}.ferr"
         self.probe_dac = f"{cfg.name}.dac_v"
         self.last_raw = 0
@@ -168,7 +170,8 @@ class AccFirmware:
         position loop: reference (`_ref`, the one definition of the interpolation, also used
         at SYNC and set-point reception), fault checks, control law, conditional
         integration; both end in `_dac`, the one DAC write (saturate, round, skip if
-        unchanged).
+        unchanged).  `_ref` and `_dac` are called as methods, not through locals: compiled,
+        a bound method in a local is a generic call that boxes its floats and its result.
         """
         hal = self.hal
         now = hal.now_ns()
@@ -177,9 +180,7 @@ class AccFirmware:
         nmt = self.nmt
         operational = nmt.state == _OPERATIONAL
         tick_s = self._tick_s
-        ref_at = self._ref
         lim = self._dac_lim
-        dac = self._dac
         i = 0
         for c in self.ch:
             cpu = c.cpu
@@ -197,10 +198,10 @@ class AccFirmware:
                 i += 1
                 continue
             if c.is_rpm:
-                dac(i, c, c.rpm_cmd * c.inv_tpv)
+                self._dac(i, c, c.rpm_cmd * c.inv_tpv)
                 i += 1
                 continue
-            ref, vref = ref_at(c, now)
+            ref, vref = self._ref(c, now)
             pos = c.pos
             e = ref - pos
             vel = c.vel
@@ -227,7 +228,7 @@ class AccFirmware:
                         c.integ += e * tick_s
                 else:
                     c.integ += e * tick_s
-                dac(i, c, volts)
+                self._dac(i, c, volts)
             i += 1
         if now >= nmt.next_heartbeat_ns:  # nmt.tick(now) has nothing to do before that
             nmt.tick(now)

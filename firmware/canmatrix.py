@@ -13,13 +13,14 @@ value into the physical unit named by `unit` (fixed-point, independent of encode
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Final
 
 # Node ids on the bus.  The PC is the NMT master and SYNC producer.
-NODE_ACC1 = 1
-NODE_ACC2 = 2
-NODE_ACC3 = 3
-NODE_SP = 4
-NODE_PC = 5
+NODE_ACC1: Final = 1
+NODE_ACC2: Final = 2
+NODE_ACC3: Final = 3
+NODE_SP: Final = 4
+NODE_PC: Final = 5
 
 NODE_NAMES: dict[int, str] = {
     NODE_ACC1: "ACC1",
@@ -30,23 +31,23 @@ NODE_NAMES: dict[int, str] = {
 }
 
 # Function codes (CiA 301 predefined connection set).
-NMT_ID = 0x000
-SYNC_ID = 0x080
-EMCY_BASE = 0x080
-TPDO_BASE = (0x180, 0x280, 0x380, 0x480)
-RPDO_BASE = (0x200, 0x300, 0x400, 0x500)
-HEARTBEAT_BASE = 0x700
+NMT_ID: Final = 0x000
+SYNC_ID: Final = 0x080
+EMCY_BASE: Final = 0x080
+TPDO_BASE: Final = (0x180, 0x280, 0x380, 0x480)
+RPDO_BASE: Final = (0x200, 0x300, 0x400, 0x500)
+HEARTBEAT_BASE: Final = 0x700
 
 # NMT commands and node states (CiA 301).
-NMT_START = 0x01
-NMT_STOP = 0x02
-NMT_PREOP = 0x80
-NMT_RESET_NODE = 0x81
-NMT_RESET_COMM = 0x82
-STATE_BOOTUP = 0x00
-STATE_STOPPED = 0x04
-STATE_OPERATIONAL = 0x05
-STATE_PREOPERATIONAL = 0x7F
+NMT_START: Final = 0x01
+NMT_STOP: Final = 0x02
+NMT_PREOP: Final = 0x80
+NMT_RESET_NODE: Final = 0x81
+NMT_RESET_COMM: Final = 0x82
+STATE_BOOTUP: Final = 0x00
+STATE_STOPPED: Final = 0x04
+STATE_OPERATIONAL: Final = 0x05
+STATE_PREOPERATIONAL: Final = 0x7F
 
 HEARTBEAT_STATES = {
     STATE_BOOTUP: "BootUp",
@@ -63,9 +64,9 @@ NMT_COMMANDS = {
 }
 
 # Fixed-point units of positions on the bus.
-ROT_SCALE = 1e-6  # rad per raw unit (micro-radian)
-LIN_SCALE = 1e-7  # m per raw unit (0.1 micrometre)
-RPM_SCALE = 1.0  # rpm per raw unit
+ROT_SCALE: Final = 1e-6  # rad per raw unit (micro-radian)
+LIN_SCALE: Final = 1e-7  # m per raw unit (0.1 micrometre)
+RPM_SCALE: Final = 1.0  # rpm per raw unit
 
 # Axis layout: ACC n drives two channels.  (name, kind) with kind "rot", "lin" or "rpm".
 ACC_CHANNELS: dict[int, tuple[tuple[str, str], tuple[str, str]]] = {

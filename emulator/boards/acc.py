@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Final
 
 import simpy
 
@@ -11,7 +11,7 @@ from emulator.boards.base import Board, Firmware, PlantClock
 from emulator.boards.hwconfig import AccBoardConfig, ClockConfig
 from emulator.probes import EventLog, ProbeRecorder
 
-N_JOINTS = 5  # plant axes 0..4 are joints with encoders; 5 is the spindle
+N_JOINTS: Final = 5  # plant axes 0..4 are joints with encoders; 5 is the spindle
 
 
 def wrap32(v: int) -> int:
