@@ -12,12 +12,16 @@ timer interrupt): one event, scheduled again each time once SimPy has processed 
 of a new one per instant.
 
 `SimClock` is how the emulator reads SimPy's clock: integer nanoseconds, from `_now`.
+
+`Queue` is `Environment.schedule` for the callers that schedule on every instant (the bus,
+`Timer`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Protocol
+from heapq import heappush
+from typing import Any, Protocol, cast
 
 import simpy
 from simpy.core import NORMAL
@@ -34,15 +38,52 @@ class SimClock(Protocol):
     _now: int
 
 
-def call_later(env: simpy.Environment, delay_ns: int, fn: Callable[[Event], None],
-               priority: int = NORMAL, value: Any = None) -> None:
-    """Run `fn(event)` `delay_ns` from now (integer nanoseconds, >= 0)."""
+HeapEntry = tuple[int | float, EventPriority, int, Event]
+"""One entry of SimPy 4's event queue: (time, priority, event id, event)."""
+
+
+def _bare_event(env: simpy.Environment, fn: Callable[[Event], None], value: Any) -> Event:
+    """A triggered event that runs `fn` (what `Timeout.__init__` leaves, without its checks)."""
     ev = _new(Event)
     ev.env = env
     ev.callbacks = [fn]
     ev._ok = True
     ev._value = value
-    env.schedule(ev, EventPriority(priority), delay_ns)  # NewType: the int itself
+    return ev
+
+
+def call_later(env: simpy.Environment, delay_ns: int, fn: Callable[[Event], None],
+               priority: int = NORMAL, value: Any = None) -> None:
+    """Run `fn(event)` `delay_ns` from now (integer nanoseconds, >= 0)."""
+    env.schedule(_bare_event(env, fn, value), EventPriority(priority), delay_ns)
+
+
+class Queue:
+    """SimPy's event queue for a caller that schedules often (the bus, a board's timer).
+
+    `schedule` is SimPy 4's `Environment.schedule` (one heap entry (time, priority, event id,
+    event), the id from the environment's own counter), with the queue, the counter's
+    `__next__` and the clock read once, at construction (SimPy never replaces them): no call
+    into the interpreted method and no lookup of `next` per event.
+    """
+
+    __slots__ = ("env", "_queue", "_next_id", "_sim")
+
+    def __init__(self, env: simpy.Environment) -> None:
+        self.env = env
+        self._queue: list[HeapEntry] = env._queue
+        self._next_id: Callable[[], int] = env._eid.__next__
+        self._sim = cast(SimClock, env)
+
+    def schedule(self, ev: Event, delay_ns: int, priority: int = NORMAL) -> None:
+        """Schedule the triggered event `ev` `delay_ns` from now."""
+        heappush(self._queue, (self._sim._now + delay_ns, EventPriority(priority),
+                               self._next_id(), ev))
+
+    def call_later(self, delay_ns: int, fn: Callable[[Event], None], priority: int = NORMAL,
+                   value: Any = None) -> None:
+        """`call_later(env, delay_ns, fn, priority, value)`."""
+        self.schedule(_bare_event(self.env, fn, value), delay_ns, priority)
 
 
 class Timer:
@@ -51,7 +92,7 @@ class Timer:
     it (same instant, priority and insertion order).  SimPy sets a processed event's
     callbacks to None; arming puts `fn` back and schedules the event again."""
 
-    __slots__ = ("_ev", "_callbacks", "_schedule")
+    __slots__ = ("_ev", "_callbacks", "_queue")
 
     def __init__(self, env: simpy.Environment, fn: Callable[[Event], None]) -> None:
         # Any: SimPy types `callbacks` as a list, but a processed event's is None (and a
@@ -63,7 +104,7 @@ class Timer:
         ev._value = None
         self._ev = ev
         self._callbacks = [fn]  # SimPy only iterates it: the one list serves every instant
-        self._schedule = env.schedule
+        self._queue = Queue(env)
 
     def arm(self, delay_ns: int) -> None:
         """Run fn `delay_ns` from now (integer nanoseconds, >= 0)."""
@@ -71,4 +112,4 @@ class Timer:
         if ev.callbacks is not None:
             raise RuntimeError("Timer.arm: an instant is already pending")
         ev.callbacks = self._callbacks
-        self._schedule(ev, NORMAL, delay_ns)
+        self._queue.schedule(ev, delay_ns)

@@ -23,7 +23,7 @@ from simpy.core import NORMAL
 from simpy.events import Event
 
 from emulator.clock import DEFAULT_EPOCH_NS
-from emulator.sched import SimClock, call_later
+from emulator.sched import Queue, SimClock, Timer
 
 from .bitrate import bit_time_ns
 from .controller import (
@@ -67,6 +67,11 @@ class CanBus:
         self.bit_ns = bit_time_ns(bitrate)  # ValueError naming a bad rate (or a float)
         self.env = env
         self._sim = cast(SimClock, env)
+        self._events = Queue(env)
+        self._arbitrate_cb: Callable[[Event], None] = self._arbitrate  # bound once
+        # One frame or error frame at a time: its end is one reused event each (`Timer`).
+        self._eof_timer = Timer(env, self._end_of_frame)
+        self._eoe_timer = Timer(env, self._end_of_error)
         self.bitrate = cast(int, bitrate)  # an int bit_time_ns accepted
         self.epoch_ns = int(epoch_ns)
         self.name = name
@@ -167,7 +172,7 @@ class CanBus:
 
     def _call(self, delay: int, priority: int, fn: Callable[[Event], None],
               value: Any = None) -> None:
-        call_later(self.env, delay, fn, priority, value)
+        self._events.call_later(delay, fn, priority, value)
 
     def request_arbitration(self) -> None:
         """A frame was queued: if the bus is idle, arbitrate at this instant."""
@@ -177,12 +182,12 @@ class CanBus:
                 # Supersedes a later arbitration planned for a suspended passive node.
                 self._arb_token += 1
                 self._arb_at = now
-                self._call(0, ARB_PRIORITY, self._arbitrate, self._arb_token)
+                self._call(0, ARB_PRIORITY, self._arbitrate_cb, self._arb_token)
 
     def _arbitrate_after(self, delay: int) -> None:
         self._arb_token += 1
         self._arb_at = self.now_ns() + delay
-        self._call(delay, ARB_PRIORITY, self._arbitrate, self._arb_token)
+        self._call(delay, ARB_PRIORITY, self._arbitrate_cb, self._arb_token)
 
     # --- arbitration and SOF ----------------------------------------------------------------
 
@@ -244,7 +249,7 @@ class CanBus:
             self._rx_fail = None
             # The closing recessive stretch starts at the ACK delimiter (ACK slot is dominant).
             run_next = t0 + (n_eof - 8) * bit
-            self._call(n_eof * bit, NORMAL, self._end_of_frame)
+            self._eof_timer.arm(n_eof * bit)
         if self._bus_off:
             self._recessive_break(t0, run_next)
         self._run_start = run_next
@@ -308,12 +313,12 @@ class CanBus:
             if first is None:
                 # Named node absent or bus-off: nobody saw the error, the frame goes through.
                 self._rx_fail = None
-                self._call(n_eof * bit, NORMAL, self._end_of_frame)
+                self._eof_timer.arm(n_eof * bit)
                 return t0 + (n_eof - 8) * bit
             if first.state is ERROR_PASSIVE:
                 # A passive receiver's flag is recessive and cannot destroy the frame.
                 self._rx_fail = first
-                self._call(n_eof * bit, NORMAL, self._end_of_frame)
+                self._eof_timer.arm(n_eof * bit)
                 return t0 + (n_eof - 8) * bit
         any_active = any(c.state is ERROR_ACTIVE for c in live)
         if first is None:
@@ -342,7 +347,7 @@ class CanBus:
         flag_end = flag_start + flag * bit
         delim_end = flag_end + ERROR_DELIMITER_BITS * bit
         self._err = (err, ack_error, dominant, first, deltas, k)
-        self._call(delim_end - t0, NORMAL, self._end_of_error)
+        self._eoe_timer.arm(delim_end - t0)
         if dominant:
             return flag_end
         # Only recessive (passive) flags: the bus has been recessive since the flag started,
