@@ -34,12 +34,12 @@ def _events_scheduled(env: simpy.Environment) -> int:
 def run_system(scenario: str = "move", seed: int = 0) -> dict[str, Any]:
     """One run of `scenario` without writing files: simulated s, wall s, CPU s, events, the
     bus's frames and the design's periodic board instants (`design_schedule`)."""
-    from emulator.can.frame import _stuffed_len
+    from emulator.can.frame import clear_caches
     from emulator.system import build_system
     from harness.run import RunSpec, configure
     from harness.scenarios.base import Operator
 
-    _stuffed_len.cache_clear()  # each run pays for its frames, as a fresh run does
+    clear_caches()  # each run pays for its frames, as a fresh run does
     sc, cfg = configure(RunSpec(scenario, seed))
     t0, c0 = time.perf_counter(), time.process_time()
     system = build_system(cfg, seed)

@@ -10,16 +10,16 @@ The CRC-15 (polynomial 0x4599, initial value 0) covers the unstuffed bits SOF..D
 covers SOF..CRC: after five equal bits the complement is inserted, and the inserted bit counts
 toward the next run (so ``00000 1111`` becomes ``00000 1 1111 0``).
 
-The length functions are cached because the bus asks for them once per frame; the uncached
-path works on Python ints and byte-wide tables (CRC, stuffing) rather than bit by bit, so a
-cache miss stays cheap.
+The bus asks for a frame's length once per frame: the state after the header (SOF..DLC) is
+cached per header, the data bytes and the CRC run on Python ints and byte-wide tables (CRC,
+stuffing) rather than bit by bit.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from functools import lru_cache
+from typing import Final
 
 CRC15_POLY = 0x4599
 """x^15 + x^14 + x^10 + x^8 + x^7 + x^4 + x^3 + 1, without the x^15 term."""
@@ -86,7 +86,7 @@ def _crc15_table() -> tuple[int, ...]:
     return tuple(table)
 
 
-_CRC_TABLE = _crc15_table()
+_CRC_TABLE: Final = _crc15_table()
 
 
 def crc15(value: int, nbits: int) -> int:
@@ -155,9 +155,9 @@ def _stuff_table(width: int) -> tuple[int, ...]:
     return tuple(out)
 
 
-_STUFF_BYTE = _stuff_table(8)
-_STUFF_BIT = _stuff_table(1)
-_STUFF_7 = _stuff_table(7)  # the top 7 of the 15 CRC bits
+_STUFF_BYTE: Final = _stuff_table(8)
+_STUFF_BIT: Final = _stuff_table(1)
+_STUFF_7: Final = _stuff_table(7)  # the top 7 of the 15 CRC bits
 
 
 def count_stuff_bits(value: int, nbits: int) -> int:
@@ -183,7 +183,6 @@ def count_stuff_bits(value: int, nbits: int) -> int:
     return stuff
 
 
-@lru_cache(maxsize=1 << 12)
 def _header_state(can_id: int, extended: bool, rtr: bool, dlc: int) -> tuple[int, int, int, int]:
     """CRC register, stuffing state, stuff bits so far and bit count after SOF..DLC."""
     value, n = unstuffed_bits(can_id, extended, rtr, dlc, b"")
@@ -201,14 +200,30 @@ def _header_state(can_id: int, extended: bool, rtr: bool, dlc: int) -> tuple[int
     return crc, st, stuff, n
 
 
-# Bounded small: a frame's length is asked for several times within a few frames of its
-# sending (hits), while PDO payloads rarely recur; a large cache only grows the heap (soak).
-@lru_cache(maxsize=1 << 12)
+# `_header_state` by header, keyed by one int (id, IDE, RTR, DLC): a bus has a few dozen
+# headers, so the cache stays small; cleared if a babbler's random ids ever fill it.
+_HEADERS: Final[dict[int, tuple[int, int, int, int]]] = {}
+_HEADERS_MAX: Final = 1 << 12
+
+
+def clear_caches() -> None:
+    """Forget the cached header states (a benchmark run pays for its frames, as a fresh run
+    does)."""
+    _HEADERS.clear()
+
+
 def _stuffed_len(can_id: int, extended: bool, rtr: bool, dlc: int, data: bytes) -> int:
     # Same result as  value, n = unstuffed_bits(...); n + count_stuff_bits(value, n),  but the
     # CRC and the stuffing state machine run together over the data bytes, from the cached
-    # state after the header, and then over the 15 CRC bits.
-    crc, st, stuff, n = _header_state(can_id, extended, rtr, dlc)
+    # state after the header, and then over the 15 CRC bits.  Not cached itself: PDO payloads
+    # rarely recur, and the few table steps cost less than a cache lookup keyed by the frame.
+    key = (can_id << 6) | (32 if extended else 0) | (16 if rtr else 0) | dlc
+    header = _HEADERS.get(key)
+    if header is None:
+        if len(_HEADERS) >= _HEADERS_MAX:
+            _HEADERS.clear()
+        header = _HEADERS[key] = _header_state(can_id, extended, rtr, dlc)
+    crc, st, stuff, n = header
     if not rtr and data:
         crc_t, by_byte = _CRC_TABLE, _STUFF_BYTE
         for byte in data:
