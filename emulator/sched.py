@@ -87,14 +87,15 @@ class Queue:
 
 
 class Timer:
-    """`call_later(env, delay_ns, fn)` again and again on one reused event: at most one
-    instant pending (`arm` while one is pending raises), each where `call_later` would put
-    it (same instant, priority and insertion order).  SimPy sets a processed event's
-    callbacks to None; arming puts `fn` back and schedules the event again."""
+    """`call_later(env, delay_ns, fn, priority, value)` again and again on one reused event: at
+    most one instant pending (`arm` while one is pending raises; `pending` says), each where
+    `call_later` would put it (same instant, priority and insertion order).  SimPy sets a
+    processed event's callbacks to None; arming puts `fn` back and schedules the event again."""
 
-    __slots__ = ("_ev", "_callbacks", "_queue")
+    __slots__ = ("_ev", "_callbacks", "_queue", "_priority")
 
-    def __init__(self, env: simpy.Environment, fn: Callable[[Event], None]) -> None:
+    def __init__(self, env: simpy.Environment, fn: Callable[[Event], None],
+                 priority: int = NORMAL) -> None:
         # Any: SimPy types `callbacks` as a list, but a processed event's is None (and a
         # compiled caller would check the declared type on every read).
         ev: Any = _new(Event)
@@ -105,11 +106,18 @@ class Timer:
         self._ev = ev
         self._callbacks = [fn]  # SimPy only iterates it: the one list serves every instant
         self._queue = Queue(env)
+        self._priority = priority
 
-    def arm(self, delay_ns: int) -> None:
-        """Run fn `delay_ns` from now (integer nanoseconds, >= 0)."""
+    @property
+    def pending(self) -> bool:
+        """An instant is scheduled and has not run yet."""
+        return self._ev.callbacks is not None
+
+    def arm(self, delay_ns: int, value: Any = None) -> None:
+        """Run fn `delay_ns` from now (integer nanoseconds, >= 0) with `value` as the event's."""
         ev = self._ev
         if ev.callbacks is not None:
             raise RuntimeError("Timer.arm: an instant is already pending")
         ev.callbacks = self._callbacks
-        self._queue.schedule(ev, delay_ns)
+        ev._value = value
+        self._queue.schedule(ev, delay_ns, self._priority)

@@ -68,8 +68,10 @@ class CanBus:
         self.env = env
         self._sim = cast(SimClock, env)
         self._events = Queue(env)
-        self._arbitrate_cb: Callable[[Event], None] = self._arbitrate  # bound once
-        # One frame or error frame at a time: its end is one reused event each (`Timer`).
+        # One arbitration, frame or error frame at a time: one reused event each (`Timer`),
+        # except for an arbitration planned while a superseded one is still queued.
+        self._arb_timer = Timer(env, self._arbitrate, ARB_PRIORITY)
+        self._arbitrate_cb: Callable[[Event], None] = self._arbitrate
         self._eof_timer = Timer(env, self._end_of_frame)
         self._eoe_timer = Timer(env, self._end_of_error)
         self.bitrate = cast(int, bitrate)  # an int bit_time_ns accepted
@@ -177,17 +179,19 @@ class CanBus:
     def request_arbitration(self) -> None:
         """A frame was queued: if the bus is idle, arbitrate at this instant."""
         if self._idle:
-            now = self.now_ns()
-            if self._arb_at != now:
+            if self._arb_at != self.now_ns():
                 # Supersedes a later arbitration planned for a suspended passive node.
-                self._arb_token += 1
-                self._arb_at = now
-                self._call(0, ARB_PRIORITY, self._arbitrate_cb, self._arb_token)
+                self._arbitrate_after(0)
 
     def _arbitrate_after(self, delay: int) -> None:
+        """Plan the arbitration `delay` from now; one planned earlier becomes stale (its
+        token no longer matches)."""
         self._arb_token += 1
         self._arb_at = self.now_ns() + delay
-        self._call(delay, ARB_PRIORITY, self._arbitrate_cb, self._arb_token)
+        if self._arb_timer.pending:  # a stale one still queued: this one gets its own event
+            self._call(delay, ARB_PRIORITY, self._arbitrate_cb, self._arb_token)
+        else:
+            self._arb_timer.arm(delay, self._arb_token)
 
     # --- arbitration and SOF ----------------------------------------------------------------
 
