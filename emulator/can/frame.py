@@ -24,12 +24,15 @@ from typing import Final
 CRC15_POLY = 0x4599
 """x^15 + x^14 + x^10 + x^8 + x^7 + x^4 + x^3 + 1, without the x^15 term."""
 
-STD_ID_MAX = 0x7FF
-EXT_ID_MAX = 0x1FFFFFFF
+STD_ID_MAX: Final = 0x7FF
+EXT_ID_MAX: Final = 0x1FFFFFFF
 
 # Fixed-form tail after the CRC sequence: CRC delimiter, ACK slot, ACK delimiter, 7 EOF bits.
 _TAIL_TO_EOF = 1 + 1 + 1 + 7
 INTERMISSION_BITS = 3
+
+
+_setattr: Final = object.__setattr__  # read once (compiled, `object.__setattr__` is two lookups)
 
 
 @dataclass(frozen=True, slots=True, init=False)
@@ -66,7 +69,7 @@ class Frame:
         if not 0 <= n <= 8:
             raise ValueError(f"classic CAN carries 0..8 bytes, got dlc {n}")
         # frozen: the dataclass's own __setattr__ refuses assignment
-        set_ = object.__setattr__
+        set_ = _setattr
         set_(self, "can_id", can_id)
         set_(self, "data", data)
         set_(self, "extended", extended)
