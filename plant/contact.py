@@ -77,6 +77,19 @@ class Primitive:
         return -c[0][0] if c else INF
 
 
+class Candidate:
+    """A contact candidate of the tool solve and the ball in which it cannot touch: while the
+    sphere centre stays closer than sqrt(c2) to (x, y, z), `prim.query` returns nothing
+    (c2 < 0: no such ball known; 0.0: touching its boundary without a contact)."""
+
+    def __init__(self, prim: Primitive) -> None:
+        self.prim = prim
+        self.x = 0.0
+        self.y = 0.0
+        self.z = 0.0
+        self.c2 = -1.0
+
+
 class Plane(Primitive):
     """Half-space {p : n . (p - point) <= 0}: the solid lies below the plane along n."""
 

@@ -11,12 +11,20 @@ the tool point leaves the radius.
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
+from plant.contact import Candidate, Contact, Material, Primitive
 from plant.linalg3 import newton_step
 
 HOLD_RADIUS_M = 1.0e-11   # a converged contact solve is linearised within this radius
 _HOLD_RADIUS2 = HOLD_RADIUS_M * HOLD_RADIUS_M
+# a contact's record for the truth: (key, penetration m, normal x, y, z, tool point x, y, z,
+# normal force N)
+ContactRecord = tuple[str, float, float, float, float, float, float, float, float]
+# a contact's friction state: (primitive name, normal x, y, z, stick spring extension x, y, z)
+Slide = tuple[str, float, float, float, float, float, float]
+# a held contact: (key, penetration m, normal x, y, z, normal stiffness N/m, damping s/m)
+HeldRecord = tuple[str, float, float, float, float, float, float]
 
 
 class HeldContact(NamedTuple):
@@ -24,7 +32,7 @@ class HeldContact(NamedTuple):
     stiffness K (upper triangle k00..k22, N/m), for the candidate list `cands`; `recs` per
     contact: (key, penetration m, normal x, y, z, normal stiffness N/m, damping s/m)."""
 
-    cands: list
+    cands: list[Primitive]
     x_m: float
     y_m: float
     z_m: float
@@ -37,11 +45,12 @@ class HeldContact(NamedTuple):
     k11: float
     k12: float
     k22: float
-    recs: list[tuple]
+    recs: list[HeldRecord]
 
 
-def hold_model(cands: list, slots: Any, contacts: list, slide: list, px: float, py: float,
-               pz: float, fx: float, fy: float, fz: float,
+def hold_model(cands: list[Primitive], slots: list[Candidate],
+               contacts: list[tuple[Contact, Material, str]], slide: list[Slide], px: float,
+               py: float, pz: float, fx: float, fy: float, fz: float,
                k: tuple[float, ...]) -> HeldContact | None:
     """The contact law linearised at a converged tool point, or None if it may not be.
 
@@ -54,14 +63,14 @@ def hold_model(cands: list, slots: Any, contacts: list, slide: list, px: float, 
     """
     rho = HOLD_RADIUS_M
     for slot in slots:
-        c2 = slot[4]
+        c2 = slot.c2
         if c2 == 0.0:
             return None               # touching its boundary without a contact
         if c2 > 0.0:
-            ax, ay, az = px - slot[1], py - slot[2], pz - slot[3]
+            ax, ay, az = px - slot.x, py - slot.y, pz - slot.z
             if math.sqrt(c2) - math.sqrt(ax * ax + ay * ay + az * az) <= rho:
                 return None
-    recs = []
+    recs: list[HeldRecord] = []
     for ((pen, nx, ny, nz, key, _, _u), mat, _name), sl in zip(contacts, slide, strict=True):
         if pen <= 2.0 * rho:
             return None
@@ -77,7 +86,7 @@ def hold_model(cands: list, slots: Any, contacts: list, slide: list, px: float, 
 def solve_held(lin: HeldContact, cb: tuple[float, ...], g1: float, ox: float, oy: float,
                oz: float, tol2: float, dx: float, dy: float, dz: float, p0x: float,
                p0y: float, p0z: float, fsx: float, fsy: float, fsz: float, vtx: float,
-               vty: float, vtz: float) -> tuple[tuple[float, float, float], list[tuple],
+               vty: float, vtz: float) -> tuple[tuple[float, float, float], list[ContactRecord],
                                                  tuple[float, float, float]] | None:
     """The quasi-static solve (1 + g) d = C (F(p0 + d) + Fs) + g d_old on the held law, from
     the previous deflection (dx, dy, dz); (deflection, contact records, contact force with
@@ -102,7 +111,7 @@ def solve_held(lin: HeldContact, cb: tuple[float, ...], g1: float, ox: float, oy
         gz = g1 * hz - (c02 * tx_ + c12 * ty_ + c22 * tz_) - oz
         if gx * gx + gy * gy + gz * gz < tol2:
             px, py, pz = p0x + hx, p0y + hy, p0z + hz
-            recs = []
+            recs: list[ContactRecord] = []
             for key, pen, nx, ny, nz, kn, damp in recs0:
                 pen -= nx * ax + ny * ay + nz * az
                 fn = kn * pen

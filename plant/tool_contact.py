@@ -18,15 +18,20 @@ from typing import NamedTuple
 
 from plant import kinematics
 from plant.config import PlantConfig, ToolSpec
-from plant.contact import Primitive
+from plant.contact import Candidate, Contact, Material, Primitive
 from plant.cutting import Cutting
-from plant.hold_model import HOLD_RADIUS_M, HeldContact, hold_model, solve_held
+from plant.hold_model import (HOLD_RADIUS_M, ContactRecord, HeldContact, Slide, hold_model,
+                               solve_held)
 from plant.linalg3 import newton_step
 from plant.sensors import Mat3
 from plant.workspace import Workspace
 
 _CLEAR_SAFETY_M = 1.0e-9   # rounding guard on the cached clearance bounds
 _ZERO3 = (0.0, 0.0, 0.0)
+# friction anchors of one primitive: (normal x, y, z, anchor point) of each stuck contact
+Anchors = list[tuple[float, float, float, tuple[float, float, float]]]
+_NO_ANCHORS: Anchors = []
+_NO_SLOTS: list[Candidate] = []
 
 
 class CandidateCache(NamedTuple):
@@ -40,11 +45,10 @@ class CandidateCache(NamedTuple):
     version: int
     candidates: list[Primitive]
     cutting: bool
-    # per candidate: [primitive, x, y, z, squared clearance there (-1: unknown)]
-    slots: list[list]
+    slots: list[Candidate]   # one per candidate, with its clearance ball
 
 
-_NO_CANDIDATES = CandidateCache(0.0, 0.0, 0.0, -1.0, -1, [], False, [])
+_NO_CANDIDATES = CandidateCache(0.0, 0.0, 0.0, -1.0, -1, [], False, _NO_SLOTS)
 
 
 class ToolContact:
@@ -75,10 +79,9 @@ class ToolContact:
         # Friction anchors per primitive: (normal, anchor point) of each stuck contact.  They
         # are matched to new contacts by normal direction, not by a label, so the two flanks
         # of a cone keep their own anchors when the ball crosses the axis.
-        self._anchors: dict[str, list[tuple[float, float, float, tuple[float, float, float]]]]
-        self._anchors = {}
+        self._anchors: dict[str, Anchors] = {}
         # raw records (key, pen, nx, ny, nz, x, y, z, force); Plant.truth builds ContactInfo
-        self.contacts: list[tuple] = []
+        self.contacts: list[ContactRecord] = []
         self.f_env = _ZERO3               # contacts + cutting, on the tool
         self.f_total = _ZERO3             # everything through the sensor (+ hand, rig)
         self.f_hand = _ZERO3
@@ -172,7 +175,7 @@ class ToolContact:
             # below which it cannot touch (`_solve` skips its query while it holds).
             self._cache = CandidateCache(p0x, p0y, p0z, hold - _CLEAR_SAFETY_M, ws.version,
                                          cands, cutting,
-                                         [[p, 0.0, 0.0, 0.0, -1.0] for p in cands])
+                                         [Candidate(p) for p in cands])
         return cands, cutting, clear - _CLEAR_SAFETY_M
 
     # ------------------------------------------------------------------ forces
@@ -254,9 +257,9 @@ class ToolContact:
         # one slot per candidate: [primitive, point, squared clearance there]; a candidate
         # whose query came back empty is not asked again while the tool point stays inside
         # that ball (its query would return nothing: bit-identical to asking)
-        slots = self._cache.slots if cands else ()
-        contacts: list = []
-        slide: list = []
+        slots = self._cache.slots if cands else _NO_SLOTS
+        contacts: list[tuple[Contact, Material, str]] = []
+        slide: list[Slide] = []
         fx = fy = fz = 0.0
         niter = self._newton_iterations
         it = 0
@@ -266,22 +269,22 @@ class ToolContact:
             px, py, pz = p0x + dx, p0y + dy, p0z + dz
             contacts = []
             for slot in slots:
-                c2 = slot[4]
+                c2 = slot.c2
                 if c2 > 0.0:
-                    ax, ay, az = px - slot[1], py - slot[2], pz - slot[3]
+                    ax, ay, az = px - slot.x, py - slot.y, pz - slot.z
                     if ax * ax + ay * ay + az * az < c2:
                         continue
-                prim = slot[0]
+                prim = slot.prim
                 found = prim.query(px, py, pz, r)
                 if found:
-                    slot[4] = -1.0
+                    slot.c2 = -1.0
                     mat = prim.material
                     name = prim.name
                     for cinfo in found:
                         contacts.append((cinfo, mat, name))
                 else:
                     c = prim.clearance(px, py, pz, r) * (1.0 - 1e-9) - 1e-12
-                    slot[1], slot[2], slot[3], slot[4] = px, py, pz, c * c if c > 0.0 else 0.0
+                    slot.x, slot.y, slot.z, slot.c2 = px, py, pz, c * c if c > 0.0 else 0.0
             fx = fy = fz = 0.0
             k00 = k01 = k02 = k11 = k12 = k22 = 0.0
             slide = []
@@ -314,9 +317,9 @@ class ToolContact:
                         k11 += kgy * ay_
                         k12 += kgy * az_
                         k22 += kg * az_ * az_
-                a = None
+                a: tuple[float, float, float] | None = None
                 best = 0.7       # normals within ~45 degrees are the same contact
-                for anx, any_, anz, apt in anchors.get(mat_key, ()):
+                for anx, any_, anz, apt in anchors.get(mat_key, _NO_ANCHORS):
                     dot = anx * nx + any_ * ny + anz * nz
                     if dot > best:
                         best, a = dot, apt
@@ -356,7 +359,7 @@ class ToolContact:
             if it >= niter:
                 break
         # friction anchors of the last evaluation (at px, py, pz)
-        new_anchors: dict[str, list] = {}
+        new_anchors: dict[str, Anchors] = {}
         for mat_key, nx, ny, nz, ex, ey, ez in slide:
             new_anchors.setdefault(mat_key, []).append(
                 (nx, ny, nz, (px - ex, py - ey, pz - ez)))
@@ -370,7 +373,7 @@ class ToolContact:
                                    (k00, k01, k02, k11, k12, k22))
         # Hunt-Crossley damping on the approach speed of the (rigid) tool point: passive, and
         # zero at zero penetration so there is no force jump at impact.
-        recs = []
+        recs: list[ContactRecord] = []
         for (pen, nx, ny, nz, key, _, _u), mat, _name in contacts:
             fn = mat.stiffness_n_per_m * pen
             vin = -(vtx * nx + vty * ny + vtz * nz)
