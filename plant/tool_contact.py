@@ -20,8 +20,14 @@ from plant import kinematics
 from plant.config import PlantConfig, ToolSpec
 from plant.contact import Candidate, Contact, Material, Primitive
 from plant.cutting import Cutting
-from plant.hold_model import (HOLD_RADIUS_M, ContactRecord, HeldContact, Slide, hold_model,
-                               solve_held)
+from plant.hold_model import (
+    HOLD_RADIUS_M,
+    ContactRecord,
+    HeldContact,
+    Slide,
+    hold_model,
+    solve_held,
+)
 from plant.linalg3 import newton_step
 from plant.sensors import Mat3
 from plant.workspace import Workspace

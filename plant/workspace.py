@@ -15,7 +15,7 @@ import math
 from plant.bone import Bone
 from plant.config import FEMUR_DEFAULT_POSE, PlantConfig
 from plant.contact import Box, Cylinder, Material, Pin, Plane, Primitive
-from plant.posed import Posed, apply, axis_rotation, matmul, rotation_zyx
+from plant.posed import Mat3, Posed, apply, axis_rotation, matmul, rotation_zyx
 
 # Margin (m) added around bounding boxes: covers the tool's elastic deflection in one step.
 BBOX_MARGIN_M = 0.005
@@ -136,11 +136,12 @@ def retractor(name: str = "retractor", centre_m: tuple[float, float, float] = (0
     tangential stiffness half of it."""
     if stiffness_n_per_m <= 0:
         raise ValueError("retractor stiffness must be > 0")
-    lo = tuple(c - h for c, h in zip(centre_m, half_size_m, strict=True))
-    hi = tuple(c + h for c, h in zip(centre_m, half_size_m, strict=True))
-    return Box(name, lo, hi, Material(stiffness_n_per_m=stiffness_n_per_m,
-                                      tangential_n_per_m=0.5 * stiffness_n_per_m,
-                                      friction=0.3, damping_s_per_m=10.0))
+    cx, cy, cz = centre_m
+    hx, hy, hz = half_size_m
+    return Box(name, (cx - hx, cy - hy, cz - hz), (cx + hx, cy + hy, cz + hz),
+               Material(stiffness_n_per_m=stiffness_n_per_m,
+                        tangential_n_per_m=0.5 * stiffness_n_per_m, friction=0.3,
+                        damping_s_per_m=10.0))
 
 
 def build_default(cfg: PlantConfig) -> Workspace:
@@ -192,7 +193,7 @@ def pin_extender(cfg: PlantConfig, pin) -> Posed:
     """The pin extender seated in a pin's socket (paper 3.3, Figure 3a): a steel rod along
     the pin's axis from the socket mouth to `femur.extender_length_m` out of it."""
     f = cfg.femur
-    r = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    r: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     o = pin.axis_point()
     if isinstance(pin, Posed):
         r = pin.r
