@@ -60,20 +60,29 @@ class Bone:
         self.spec = spec
         self.lo = np.array(spec.bone_min_m, dtype=float)
         self.hi = np.array(spec.bone_max_m, dtype=float)
-        self.voxel = spec.voxel_m
+        self.voxel = float(spec.voxel_m)
         shape = np.maximum(np.round((self.hi - self.lo) / self.voxel).astype(int), 1)
         self.shape = tuple(int(s) for s in shape)
+        # The same numbers as plain floats and ints for the per-point lookups (an element of
+        # `lo` is a numpy scalar: the same value, but each read and each operation on it goes
+        # through numpy).
+        self._x0, self._y0, self._z0 = (float(v) for v in self.lo)
+        self._ni, self._nj, self._nk = self.shape
         # Hardness per voxel (0 = removed), built on first use: a run that never cuts (pin
-        # finding, plain moves) does not pay for the ~4 M-voxel grid.
+        # finding, plain moves) does not pay for the ~4 M-voxel grid.  `_flat` reads the same
+        # memory as a flat sequence of C floats (voxel (i, j, k) at (i nj + j) nk + k): the
+        # numpy array stays the owner, so its in-place changes (cuts, hard spots) show there.
         self._hardness: np.ndarray | None = None
+        self._flat: memoryview[float] | None = None
         self.initial_volume_m3 = float(np.prod(self.shape)) * self.voxel ** 3
         self.hardness_scale = 1.0     # "hard bone" plant event multiplies the field
         self.swept: list[tuple[float, float, float, float]] = []  # (x, y, z, radius)
         # Grid frame <- bone frame (the pose's inverse, rows of [R^T | off]); None at the
         # default pose.  The block's eight corners in the bone frame give `bbox`.
         self._to_block: tuple[tuple[float, ...], ...] | None = None
-        self._corners = [(x, y, z) for x in (self.lo[0], self.hi[0])
-                         for y in (self.lo[1], self.hi[1]) for z in (self.lo[2], self.hi[2])]
+        self._corners = [(x, y, z) for x in (self._x0, float(self.hi[0]))
+                         for y in (self._y0, float(self.hi[1]))
+                         for z in (self._z0, float(self.hi[2]))]
         if tuple(spec.pose) != FEMUR_DEFAULT_POSE:
             self._pose_block(spec)
         self.bbox = _box(self._corners)
@@ -89,19 +98,25 @@ class Bone:
     def hardness(self) -> np.ndarray:
         """Relative hardness per voxel: cortical within the shell thickness of the block's
         surface, cancellous inside; 0 where the burr has removed material."""
-        if self._hardness is None:
-            spec = self.spec
-            idx = [np.arange(n) for n in self.shape]
-            cx, cy, cz = np.meshgrid(*idx, indexing="ij", sparse=True)
-            centres = [self.lo[a] + (g + 0.5) * self.voxel for a, g in enumerate((cx, cy, cz))]
-            dx = np.minimum(centres[0] - self.lo[0], self.hi[0] - centres[0])
-            dy = np.minimum(centres[1] - self.lo[1], self.hi[1] - centres[1])
-            dz = np.minimum(centres[2] - self.lo[2], self.hi[2] - centres[2])
-            depth = np.minimum(np.minimum(dx, dy), dz)   # distance to the block's surface
-            grid = np.where(depth < spec.cortical_thickness_m, spec.cortical_hardness,
-                            spec.cancellous_hardness).astype(np.float32)
-            self._hardness = np.broadcast_to(grid, self.shape).copy()
-        return self._hardness
+        grid = self._hardness
+        return grid if grid is not None else self._build()[0]
+
+    def _build(self) -> tuple[np.ndarray, memoryview[float]]:
+        """Make the hardness grid and its flat view (on first use)."""
+        spec = self.spec
+        idx = [np.arange(n) for n in self.shape]
+        cx, cy, cz = np.meshgrid(*idx, indexing="ij", sparse=True)
+        centres = [self.lo[a] + (g + 0.5) * self.voxel for a, g in enumerate((cx, cy, cz))]
+        dx = np.minimum(centres[0] - self.lo[0], self.hi[0] - centres[0])
+        dy = np.minimum(centres[1] - self.lo[1], self.hi[1] - centres[1])
+        dz = np.minimum(centres[2] - self.lo[2], self.hi[2] - centres[2])
+        depth = np.minimum(np.minimum(dx, dy), dz)   # distance to the block's surface
+        grid = np.where(depth < spec.cortical_thickness_m, spec.cortical_hardness,
+                        spec.cancellous_hardness).astype(np.float32)
+        grid = np.broadcast_to(grid, self.shape).copy()   # C order, float32: `_flat` reads it
+        flat = grid.data.cast("B").cast("f")
+        self._hardness, self._flat = grid, flat
+        return grid, flat
 
     def _pose_block(self, spec: FemurBlockSpec) -> None:
         """Grid frame <- bone frame: p_block = R^T (p - t) + d (d: the default pose's
@@ -113,7 +128,7 @@ class Bone:
         off = tuple(d[i] - sum(rt[i][j] * t[j] for j in range(3)) for i in range(3))
         self._to_block = tuple((*rt[i], off[i]) for i in range(3))
         posed = (np.asarray(self._corners) - np.asarray(d)) @ np.asarray(r).T + np.asarray(t)
-        self._corners = [tuple(float(v) for v in c) for c in posed]
+        self._corners = [(float(c[0]), float(c[1]), float(c[2])) for c in posed]
 
     def _block(self, x: float, y: float, z: float) -> tuple[float, float, float]:
         """A bone-frame point in the grid's frame (identity at the default pose)."""
@@ -181,39 +196,45 @@ class Bone:
               r: float) -> tuple[tuple[slice, slice, slice], np.ndarray | None]:
         """Index box and mask of the voxels whose centres are within r of (x, y, z), bone
         frame (mask None: none of them)."""
-        i0 = max(int((x - r - self.lo[0]) / self.voxel), 0)
-        j0 = max(int((y - r - self.lo[1]) / self.voxel), 0)
-        k0 = max(int((z - r - self.lo[2]) / self.voxel), 0)
-        i1 = min(int((x + r - self.lo[0]) / self.voxel) + 1, self.shape[0])
-        j1 = min(int((y + r - self.lo[1]) / self.voxel) + 1, self.shape[1])
-        k1 = min(int((z + r - self.lo[2]) / self.voxel) + 1, self.shape[2])
+        i0 = max(int((x - r - self._x0) / self.voxel), 0)
+        j0 = max(int((y - r - self._y0) / self.voxel), 0)
+        k0 = max(int((z - r - self._z0) / self.voxel), 0)
+        i1 = min(int((x + r - self._x0) / self.voxel) + 1, self._ni)
+        j1 = min(int((y + r - self._y0) / self.voxel) + 1, self._nj)
+        k1 = min(int((z + r - self._z0) / self.voxel) + 1, self._nk)
         sl = (slice(i0, i1), slice(j0, j1), slice(k0, k1))
         if i0 >= i1 or j0 >= j1 or k0 >= k1:
             return sl, None
-        ci = self.lo[0] + (np.arange(i0, i1) + 0.5) * self.voxel - x
-        cj = self.lo[1] + (np.arange(j0, j1) + 0.5) * self.voxel - y
-        ck = self.lo[2] + (np.arange(k0, k1) + 0.5) * self.voxel - z
+        ci = self._x0 + (np.arange(i0, i1) + 0.5) * self.voxel - x
+        cj = self._y0 + (np.arange(j0, j1) + 0.5) * self.voxel - y
+        ck = self._z0 + (np.arange(k0, k1) + 0.5) * self.voxel - z
         return sl, (ci[:, None, None] ** 2 + cj[None, :, None] ** 2
                     + ck[None, None, :] ** 2) <= r * r
 
-    def _index(self, x: float, y: float, z: float) -> tuple[int, int, int] | None:
+    def _cell(self, x: float, y: float, z: float) -> int:
+        """Flat index (into `_flat`) of the voxel holding a grid-frame point, -1 outside."""
+        i = int((x - self._x0) / self.voxel)
+        j = int((y - self._y0) / self.voxel)
+        k = int((z - self._z0) / self.voxel)
+        if x < self._x0 or y < self._y0 or z < self._z0:
+            return -1
+        if i >= self._ni or j >= self._nj or k >= self._nk:
+            return -1
+        return (i * self._nj + j) * self._nk + k
+
+    def hardness_at(self, x: float, y: float, z: float) -> float:
+        """Relative hardness at a point (0 outside or where removed)."""
         if self._moved is not None:
             x, y, z = self.to_bone(x, y, z)
         if self._to_block is not None:
             x, y, z = self._block(x, y, z)
-        i = int((x - self.lo[0]) / self.voxel)
-        j = int((y - self.lo[1]) / self.voxel)
-        k = int((z - self.lo[2]) / self.voxel)
-        if x < self.lo[0] or y < self.lo[1] or z < self.lo[2]:
-            return None
-        if i >= self.shape[0] or j >= self.shape[1] or k >= self.shape[2]:
-            return None
-        return i, j, k
-
-    def hardness_at(self, x: float, y: float, z: float) -> float:
-        """Relative hardness at a point (0 outside or where removed)."""
-        ijk = self._index(x, y, z)
-        return 0.0 if ijk is None else float(self.hardness[ijk]) * self.hardness_scale
+        cell = self._cell(x, y, z)
+        if cell < 0:
+            return 0.0
+        flat = self._flat
+        if flat is None:
+            flat = self._build()[1]
+        return float(flat[cell]) * self.hardness_scale
 
     def engagement(self, x: float, y: float, z: float, r: float) -> float:
         """Hardness-weighted fraction of the sphere (centre, radius) that is inside bone."""

@@ -174,3 +174,48 @@ def test_posed_and_slipped_bone_moves_rigidly() -> None:
     c = r_slip @ np.array([0.56, 0.0, 0.09]) + o_slip
     slipped.remove_sphere(*c, 0.002)
     assert np.allclose(slipped.swept[-1][:3], [0.56, 0.0, 0.09], atol=1e-12)
+
+
+def _numpy_hardness(b: Bone, x: float, y: float, z: float) -> float:
+    """`Bone.hardness_at` as it was written with numpy indexing (default pose, in place)."""
+    lo = b.lo
+    i, j, k = (int((p - lo[a]) / b.voxel) for a, p in enumerate((x, y, z)))
+    if x < lo[0] or y < lo[1] or z < lo[2]:
+        return 0.0
+    if i >= b.shape[0] or j >= b.shape[1] or k >= b.shape[2]:
+        return 0.0
+    return float(b.hardness[i, j, k]) * b.hardness_scale
+
+
+def test_flat_lookup_and_ball_clearing_match_the_numpy_versions_bit_for_bit() -> None:
+    """`hardness_at` (through the flat view) and `remove_sphere` (voxel by voxel) against the
+    numpy indexing and the numpy ball mask: the same values and the same voxels cleared, for
+    overlapping cuts along a path, balls cut off by the block's faces and corners, and a hard
+    spot made after the first cuts (its change shows through the flat view)."""
+    rng = np.random.default_rng(3)
+    spec = FemurBlockSpec()
+    fast, ref = Bone(spec), Bone(spec)
+    lo, hi = np.asarray(spec.bone_min_m), np.asarray(spec.bone_max_m)
+    path = np.cumsum(rng.normal(0.0, 2.0e-4, size=(300, 3)), axis=0) + (0.56, 0.0, 0.095)
+    corners = rng.uniform(lo - 0.004, lo + 0.002, size=(20, 3))
+    faces = rng.uniform(lo, hi, size=(20, 3))
+    faces[:, 2] = hi[2] + rng.uniform(-0.003, 0.003, 20)
+    for n, c in enumerate(np.concatenate([path, corners, faces])):
+        if n == 100:
+            for b in (fast, ref):
+                b.scale_region((0.56, 0.0, 0.09), 0.004, 3.0)
+        x, y, z = (float(v) for v in c)
+        r = float(rng.choice([0.003, 0.0012, 0.0002]))
+        sl, mask = ref._ball(x, y, z, r)
+        want = 0.0
+        if mask is not None:
+            block = ref.hardness[sl]
+            want = int(np.count_nonzero(block[mask])) * ref.voxel ** 3
+            block[mask] = 0.0
+        assert fast.remove_sphere(x, y, z, r) == want
+    np.testing.assert_array_equal(fast.hardness, ref.hardness)
+    fast.hardness_scale = 1.7
+    ref.hardness_scale = 1.7
+    for p in rng.uniform(lo - 0.002, hi + 0.002, size=(3000, 3)):
+        x, y, z = (float(v) for v in p)
+        assert fast.hardness_at(x, y, z) == _numpy_hardness(ref, x, y, z)
