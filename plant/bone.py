@@ -53,6 +53,12 @@ def _sphere_samples(n_per_axis: int = 5) -> list[tuple[float, float, float]]:
     return pts
 
 
+def _sq(c: float) -> float:
+    """c squared as numpy squares (c * c; Python's c ** 2 calls pow, which may round
+    differently)."""
+    return c * c
+
+
 class Bone:
     """Voxel bone block with cortical shell and cancellous core."""
 
@@ -102,18 +108,19 @@ class Bone:
         return grid if grid is not None else self._build()[0]
 
     def _build(self) -> tuple[np.ndarray, memoryview[float]]:
-        """Make the hardness grid and its flat view (on first use)."""
+        """Make the hardness grid and its flat view (on first use).
+
+        A voxel is cortical when its centre is nearer than the shell thickness to a face of
+        the block, i.e. when that holds along some axis: the per-axis tests, or-ed over the
+        grid, give the shell without the distance field's full-size float arrays."""
         spec = self.spec
-        idx = [np.arange(n) for n in self.shape]
-        cx, cy, cz = np.meshgrid(*idx, indexing="ij", sparse=True)
-        centres = [self.lo[a] + (g + 0.5) * self.voxel for a, g in enumerate((cx, cy, cz))]
-        dx = np.minimum(centres[0] - self.lo[0], self.hi[0] - centres[0])
-        dy = np.minimum(centres[1] - self.lo[1], self.hi[1] - centres[1])
-        dz = np.minimum(centres[2] - self.lo[2], self.hi[2] - centres[2])
-        depth = np.minimum(np.minimum(dx, dy), dz)   # distance to the block's surface
-        grid = np.where(depth < spec.cortical_thickness_m, spec.cortical_hardness,
-                        spec.cancellous_hardness).astype(np.float32)
-        grid = np.broadcast_to(grid, self.shape).copy()   # C order, float32: `_flat` reads it
+        near = []
+        for a, n in enumerate(self.shape):
+            c = self.lo[a] + (np.arange(n) + 0.5) * self.voxel    # voxel centres on axis a
+            near.append(np.minimum(c - self.lo[a], self.hi[a] - c) < spec.cortical_thickness_m)
+        shell = near[0][:, None, None] | near[1][None, :, None] | near[2][None, None, :]
+        grid = np.where(shell, np.float32(spec.cortical_hardness),
+                        np.float32(spec.cancellous_hardness))   # C order, float32: as `_flat`
         flat = grid.data.cast("B").cast("f")
         self._hardness, self._flat = grid, flat
         return grid, flat
@@ -194,22 +201,26 @@ class Bone:
 
     def _ball(self, x: float, y: float, z: float,
               r: float) -> tuple[tuple[slice, slice, slice], np.ndarray | None]:
-        """Index box and mask of the voxels whose centres are within r of (x, y, z), bone
-        frame (mask None: none of them)."""
-        i0 = max(int((x - r - self._x0) / self.voxel), 0)
-        j0 = max(int((y - r - self._y0) / self.voxel), 0)
-        k0 = max(int((z - r - self._z0) / self.voxel), 0)
-        i1 = min(int((x + r - self._x0) / self.voxel) + 1, self._ni)
-        j1 = min(int((y + r - self._y0) / self.voxel) + 1, self._nj)
-        k1 = min(int((z + r - self._z0) / self.voxel) + 1, self._nk)
+        """Index box and mask of the voxels whose centres are within r of (x, y, z), grid
+        frame (mask None: none of them).
+
+        Per axis the squared offsets of the voxel centres, (lo + (i + 0.5) voxel - x)^2, are
+        a dozen numbers, worked out in plain floats (numpy's per-call overhead would cost more
+        than the arithmetic); the mask is then (di + dj) + dk <= r^2 over the box."""
+        v = self.voxel
+        i0 = max(int((x - r - self._x0) / v), 0)
+        j0 = max(int((y - r - self._y0) / v), 0)
+        k0 = max(int((z - r - self._z0) / v), 0)
+        i1 = min(int((x + r - self._x0) / v) + 1, self._ni)
+        j1 = min(int((y + r - self._y0) / v) + 1, self._nj)
+        k1 = min(int((z + r - self._z0) / v) + 1, self._nk)
         sl = (slice(i0, i1), slice(j0, j1), slice(k0, k1))
         if i0 >= i1 or j0 >= j1 or k0 >= k1:
             return sl, None
-        ci = self._x0 + (np.arange(i0, i1) + 0.5) * self.voxel - x
-        cj = self._y0 + (np.arange(j0, j1) + 0.5) * self.voxel - y
-        ck = self._z0 + (np.arange(k0, k1) + 0.5) * self.voxel - z
-        return sl, (ci[:, None, None] ** 2 + cj[None, :, None] ** 2
-                    + ck[None, None, :] ** 2) <= r * r
+        di = np.array([_sq(self._x0 + (i + 0.5) * v - x) for i in range(i0, i1)])
+        dj = np.array([_sq(self._y0 + (j + 0.5) * v - y) for j in range(j0, j1)])
+        dk = np.array([_sq(self._z0 + (k + 0.5) * v - z) for k in range(k0, k1)])
+        return sl, di[:, None, None] + dj[None, :, None] + dk <= r * r
 
     def _cell(self, x: float, y: float, z: float) -> int:
         """Flat index (into `_flat`) of the voxel holding a grid-frame point, -1 outside."""

@@ -187,6 +187,42 @@ def _numpy_hardness(b: Bone, x: float, y: float, z: float) -> float:
     return float(b.hardness[i, j, k]) * b.hardness_scale
 
 
+def _numpy_ball(b: Bone, x: float, y: float, z: float,
+                r: float) -> tuple[tuple[slice, slice, slice], np.ndarray | None]:
+    """`Bone._ball` as it was written, in numpy throughout (default pose)."""
+    lo, n = b.lo, b.shape
+    i0, j0, k0 = (max(int((p - r - lo[a]) / b.voxel), 0) for a, p in enumerate((x, y, z)))
+    i1, j1, k1 = (min(int((p + r - lo[a]) / b.voxel) + 1, n[a]) for a, p in enumerate((x, y, z)))
+    sl = (slice(i0, i1), slice(j0, j1), slice(k0, k1))
+    if i0 >= i1 or j0 >= j1 or k0 >= k1:
+        return sl, None
+    ci = lo[0] + (np.arange(i0, i1) + 0.5) * b.voxel - x
+    cj = lo[1] + (np.arange(j0, j1) + 0.5) * b.voxel - y
+    ck = lo[2] + (np.arange(k0, k1) + 0.5) * b.voxel - z
+    return sl, (ci[:, None, None] ** 2 + cj[None, :, None] ** 2 + ck[None, None, :] ** 2) <= r * r
+
+
+def _numpy_grid(spec: FemurBlockSpec) -> np.ndarray:
+    """The hardness grid as it was built, from the full distance-to-surface field."""
+    lo, hi = np.array(spec.bone_min_m, dtype=float), np.array(spec.bone_max_m, dtype=float)
+    shape = tuple(int(s) for s in np.maximum(np.round((hi - lo) / spec.voxel_m).astype(int), 1))
+    cx, cy, cz = np.meshgrid(*[np.arange(n) for n in shape], indexing="ij", sparse=True)
+    centres = [lo[a] + (g + 0.5) * spec.voxel_m for a, g in enumerate((cx, cy, cz))]
+    d = [np.minimum(centres[a] - lo[a], hi[a] - centres[a]) for a in range(3)]
+    depth = np.minimum(np.minimum(d[0], d[1]), d[2])
+    grid = np.where(depth < spec.cortical_thickness_m, spec.cortical_hardness,
+                    spec.cancellous_hardness).astype(np.float32)
+    return np.broadcast_to(grid, shape).copy()
+
+
+def test_the_hardness_grid_is_the_distance_field_one() -> None:
+    for spec in (FemurBlockSpec(), FemurBlockSpec(voxel_m=0.0007, cortical_thickness_m=0.0041,
+                                                  cancellous_hardness=0.3)):
+        grid = Bone(spec).hardness
+        assert grid.dtype == np.float32 and grid.flags.c_contiguous
+        np.testing.assert_array_equal(grid, _numpy_grid(spec))
+
+
 def test_flat_lookup_and_ball_clearing_match_the_numpy_versions_bit_for_bit() -> None:
     """`hardness_at` (through the flat view) and `remove_sphere` (voxel by voxel) against the
     numpy indexing and the numpy ball mask: the same values and the same voxels cleared, for
@@ -206,7 +242,7 @@ def test_flat_lookup_and_ball_clearing_match_the_numpy_versions_bit_for_bit() ->
                 b.scale_region((0.56, 0.0, 0.09), 0.004, 3.0)
         x, y, z = (float(v) for v in c)
         r = float(rng.choice([0.003, 0.0012, 0.0002]))
-        sl, mask = ref._ball(x, y, z, r)
+        sl, mask = _numpy_ball(ref, x, y, z, r)
         want = 0.0
         if mask is not None:
             block = ref.hardness[sl]
