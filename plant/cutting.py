@@ -8,14 +8,16 @@ end-effector compliance and the spindle speed come in as arguments.
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from plant.bone import Bone
 from plant.config import PlantConfig
 from plant.linalg3 import solve3
 
-CUT_LOOKAHEAD_M = 5.0e-4  # engagement is sampled on a shell this far outside the burr
-_CUT_UPDATE_M = 5.0e-5     # re-evaluate burr engagement after this much burr travel
-_FAR = (1e9, 1e9, 1e9)     # "never evaluated here": farther than any update distance
+# Final: compiled, the numbers are constants in the code rather than module-dict lookups.
+CUT_LOOKAHEAD_M: Final = 5.0e-4  # engagement is sampled on a shell this far outside the burr
+_CUT_UPDATE_M: Final = 5.0e-5    # re-evaluate burr engagement after this much burr travel
+_FAR = (1e9, 1e9, 1e9)  # "never evaluated here": farther than any update distance
 
 
 class Cutting:
