@@ -29,6 +29,7 @@ import numpy as np
 
 from firmware import commands as cmd
 from firmware import kinematics as kin
+from firmware.vec3 import cross
 from firmware.verbs import Verb, VerbContext, register
 
 
@@ -78,9 +79,10 @@ def tip_wrench_base(ctx: VerbContext) -> np.ndarray:
     origin to the tool point (M_tip = M_s - l x F, l = tool offset - sensor offset)."""
     w = ctx.wrench_n
     t = ctx.kin.tool_offset_m
-    lever = np.array([t[0], t[1], t[2] - ctx.cfg.force.sensor_offset_m])
+    lever = (t[0], t[1], t[2] - ctx.cfg.force.sensor_offset_m)
+    lf = cross(lever, w[0:3])
     f = np.array(w[0:3])
-    m = np.array(w[3:6]) - np.cross(lever, f)
+    m = np.array((w[3] - lf[0], w[4] - lf[1], w[5] - lf[2]))
     r = kin.fk_rotation(ctx.q_cmd, ctx.kin)
     return np.concatenate([r @ f, r @ m])
 

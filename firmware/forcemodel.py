@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from firmware.vec3 import cross
+
 Wrench = tuple[float, float, float, float, float, float]
 ZERO6: Wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -75,11 +77,16 @@ class ForceModel:
         return cls(tuple(cfg.bias), cfg.tool_mass_kg, tuple(cfg.tool_com_m), cfg.gravity_mps2)
 
     def gravity_wrench(self, r: np.ndarray) -> Wrench:
-        """The tool's weight as the sensor measures it, sensor frame (N, N m)."""
-        gs = _gravity_in_sensor(r, self.gravity_mps2)
-        f = self.mass_kg * gs
-        m = np.cross(np.asarray(self.com_m), f)
-        return (float(f[0]), float(f[1]), float(f[2]), float(m[0]), float(m[1]), float(m[2]))
+        """The tool's weight as the sensor measures it, sensor frame (N, N m).
+
+        Every RT tick: plain floats, the same operations as `_gravity_in_sensor` and
+        `numpy.cross` (-g times the third row of R, times the mass, then c x f)."""
+        r20, r21, r22 = np.asarray(r)[2].tolist()
+        ng = -self.gravity_mps2
+        mass = self.mass_kg
+        f = (mass * (ng * r20), mass * (ng * r21), mass * (ng * r22))
+        m = cross(self.com_m, f)
+        return (f[0], f[1], f[2], m[0], m[1], m[2])
 
     def compensate(self, raw: Sequence[float], r: np.ndarray) -> Wrench:
         """raw - bias - gravity: the external wrench on the tool, sensor frame."""

@@ -56,12 +56,17 @@ def _u(pitch: float, t: tuple[float, float, float]) -> tuple[float, float, float
 
 
 def rotation(yaw: float, pitch: float) -> np.ndarray:
-    """Flange rotation R = Rz(yaw) @ Ry(pitch) @ Rx(pi) (3x3)."""
+    """Flange rotation R = Rz(yaw) @ Ry(pitch) @ Rx(pi) (3x3).
+
+    Each entry of the product Rz(yaw) @ [[cp, 0, -sp], [0, -1, 0], [-sp, 0, -cp]] has one
+    non-zero term, written out here (every RT tick; numpy's two arrays and product cost
+    about 10 us).  The `+ 0.0` is the product's zero terms: it leaves a number as it is and
+    turns -0.0 into 0.0, as the matrix product does (tests/test_fw_vec3.py checks the bits)."""
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    ry_rx = np.array([[cp, 0.0, -sp], [0.0, -1.0, 0.0], [-sp, 0.0, -cp]])
-    return rz @ ry_rx
+    return np.array([[cy * cp + 0.0, sy + 0.0, cy * -sp + 0.0],
+                     [sy * cp + 0.0, -cy + 0.0, sy * -sp + 0.0],
+                     [-sp + 0.0, 0.0, -cp + 0.0]])
 
 
 def wrist(q: Joints, p: KinematicParams) -> tuple[float, float, float]:

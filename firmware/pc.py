@@ -35,6 +35,9 @@ from firmware.recovery import Recovery
 from firmware.verbs import VERBS, Verb
 
 STATE_CODES = {"boot": 0, "idle": 1, "servo": 2, "paused": 3, "fault": 4}
+# Probe names of the commanded pose and joints, every tick
+_POSE_PROBES = ("cmd_x", "cmd_y", "cmd_z", "cmd_yaw", "cmd_pitch")
+_Q_CMD_PROBES = tuple(f"q_cmd.{name}" for name in cm.AXES)
 
 
 def _runs_paused(c: Command) -> bool:
@@ -76,6 +79,11 @@ class PcFirmware(PcForceInput):
         # Where each joint sits on the ACCs: node -> (axis index or None for the spindle) x2
         self._layout = {n: tuple(cm.AXES.index(a) if k != "rpm" else None
                                  for a, k in cm.ACC_CHANNELS[n]) for n in cfg.acc_nodes}
+        # ... and each channel's scale (units per raw count: KIND_SCALE of its kind)
+        self._scales = {n: tuple((idx, cm.KIND_SCALE[k]) for idx, (_a, k)
+                                 in zip(self._layout[n], cm.ACC_CHANNELS[n], strict=True))
+                        for n in cfg.acc_nodes}
+        self._ctl_word_sent: int | None = None  # PC_CONTROL as last written (kept over resets)
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -154,9 +162,9 @@ class PcFirmware(PcForceInput):
         if can_id in self._pos:
             node, codec = self._pos[can_id]
             raw = codec.unpack(bytes(data))
-            for idx, r in zip(self._layout[node], raw, strict=True):
+            for (idx, scale), r in zip(self._scales[node], raw, strict=True):
                 if idx is not None:
-                    self._pos_buf[idx] = r * cm.KIND_SCALE[cm.AXIS_KIND[cm.AXES[idx]]]
+                    self._pos_buf[idx] = r * scale
             self.pos_seen.add(node)
             self.q_meas = tuple(self._pos_buf)
         elif can_id in self._st:
@@ -363,12 +371,8 @@ class PcFirmware(PcForceInput):
                 # Nothing is known of this node's axes yet: a set-point now could only be a
                 # made-up position.  Its first ACCn_POSITION starts them (from q_meas).
                 continue
-            raw = []
-            for idx, (_name, kind) in zip(self._layout[n], cm.ACC_CHANNELS[n], strict=True):
-                if idx is None:
-                    raw.append(round(self.spindle_rpm / cm.RPM_SCALE))
-                else:
-                    raw.append(round(q[idx] / cm.KIND_SCALE[kind]))
+            raw = [round((self.spindle_rpm if idx is None else q[idx]) / scale)
+                   for idx, scale in self._scales[n]]
             self.nmt.pdo(cm.RPDO_BASE[0] + n, self._sp_codecs[n].pack(*raw))
         fr = 1 if self._fault_reset_flag else 0
         self._fault_reset_flag = False
@@ -390,7 +394,7 @@ class PcFirmware(PcForceInput):
                 self._ctl_sent[n] = want
         ctl = self._pc_control | (dm.CONTROL_CLEAR_PAUSE if self._clear_pause_pending else 0)
         self._clear_pause_pending = False
-        if ctl != getattr(self, "_ctl_word_sent", None):
+        if ctl != self._ctl_word_sent:
             hal.dpm_write(dm.PC_CONTROL, [ctl])
             self._ctl_word_sent = ctl
         if len(seen) < len(self.cfg.acc_nodes):
@@ -399,10 +403,9 @@ class PcFirmware(PcForceInput):
             pose = kin.fk(cast(kin.Joints, q), self.kin)  # the five axes
         except (ValueError, OverflowError):
             return
-        for name, v in zip(("cmd_x", "cmd_y", "cmd_z", "cmd_yaw", "cmd_pitch"), pose,
-                           strict=True):
+        for name, v in zip(_POSE_PROBES, pose, strict=True):
             hal.probe(name, v)
-        for name, v in zip(cm.AXES, q, strict=True):
-            hal.probe(f"q_cmd.{name}", v)
+        for name, v in zip(_Q_CMD_PROBES, q, strict=True):
+            hal.probe(name, v)
         hal.probe("force_mag_n", self.force_mag_n)
         hal.probe("state", STATE_CODES[self.state])
