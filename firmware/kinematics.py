@@ -15,9 +15,13 @@ are the drawing values the firmware believes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
+
+# The configuration dataclass lives apart, interpreted (mypyc compiles this module):
+# firmware.kinematics.KinematicParams is the same class.
+from firmware.kin_config import KinematicParams
 
 Pose = tuple[float, float, float, float, float]
 Joints = tuple[float, float, float, float, float]
@@ -25,26 +29,6 @@ Joints = tuple[float, float, float, float, float]
 
 class IkError(ValueError):
     """The pose is outside the reachable workspace of the nominal model."""
-
-
-@dataclass(frozen=True)
-class KinematicParams:
-    """Nominal geometry: link lengths, tool offset in the flange frame from W, elbow branch."""
-
-    l1_m: float = 0.425
-    l2_m: float = 0.375
-    tool_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.25)
-    elbow: int = 1  # +1: theta2 > 0, -1: theta2 < 0
-    # Static droop of the quill below the Z motor's position: the weight the Z joint carries
-    # over its compliance (drawing values: gravity load / joint stiffness).  q[2] is what the
-    # primary (motor) encoder says; the wrist is this much lower.
-    z_sag_m: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (self.l1_m > 0 and self.l2_m > 0):
-            raise ValueError(f"l1_m, l2_m: link lengths must be > 0, got {self.l1_m}, {self.l2_m}")
-        if self.elbow not in (1, -1):
-            raise ValueError(f"elbow: +1 or -1, got {self.elbow}")
 
 
 def _u(pitch: float, t: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -69,14 +53,14 @@ def rotation(yaw: float, pitch: float) -> np.ndarray:
                      [-sp + 0.0, 0.0, -cp + 0.0]])
 
 
-def wrist(q: Joints, p: KinematicParams) -> tuple[float, float, float]:
+def wrist(q: Sequence[float], p: KinematicParams) -> tuple[float, float, float]:
     """Wrist centre W of joint vector q."""
     t1, t2, z = q[0], q[1], q[2]
     return (p.l1_m * math.cos(t1) + p.l2_m * math.cos(t1 + t2),
             p.l1_m * math.sin(t1) + p.l2_m * math.sin(t1 + t2), z - p.z_sag_m)
 
 
-def fk(q: Joints, p: KinematicParams) -> Pose:
+def fk(q: Sequence[float], p: KinematicParams) -> Pose:
     """Forward kinematics: joints -> (x, y, z, yaw, pitch) of the tool point."""
     wx, wy, wz = wrist(q, p)
     yaw = q[0] + q[1] + q[3]
@@ -86,12 +70,13 @@ def fk(q: Joints, p: KinematicParams) -> Pose:
     return (wx + cy * ux - sy * uy, wy + sy * ux + cy * uy, wz + uz, yaw, pitch)
 
 
-def fk_rotation(q: Joints, p: KinematicParams) -> np.ndarray:
+def fk_rotation(q: Sequence[float], p: KinematicParams) -> np.ndarray:
     """Flange rotation matrix at joints q (tool axis = third column)."""
     return rotation(q[0] + q[1] + q[3], q[4])
 
 
-def ik(pose: Pose, p: KinematicParams, q_ref: Joints | None = None) -> Joints:
+def ik(pose: Sequence[float], p: KinematicParams, q_ref: Sequence[float] | None = None
+       ) -> Joints:
     """Inverse kinematics on the configured elbow branch.
 
     With q_ref, theta1 is taken in the 2*pi branch nearest q_ref (continuity along a path;
@@ -115,7 +100,7 @@ def ik(pose: Pose, p: KinematicParams, q_ref: Joints | None = None) -> Joints:
     return (t1, t2, wz + p.z_sag_m, yaw - t1 - t2, pitch)
 
 
-def jacobian(q: Joints, p: KinematicParams) -> np.ndarray:
+def jacobian(q: Sequence[float], p: KinematicParams) -> np.ndarray:
     """d(pose)/dq, 5x5, rows x y z yaw pitch, columns theta1 theta2 z roll pitch."""
     t1, t2, _, _, pitch = q
     yaw = q[0] + q[1] + q[3]

@@ -18,7 +18,6 @@ flushed, waits for FaultReset).
 from __future__ import annotations
 
 from collections import deque
-from typing import cast
 
 from firmware import canmatrix as cm
 from firmware import dpm_map as dm
@@ -400,7 +399,7 @@ class PcFirmware(PcForceInput):
         if len(seen) < len(self.cfg.acc_nodes):
             return  # no commanded pose to show until every axis has been measured
         try:
-            pose = kin.fk(cast(kin.Joints, q), self.kin)  # the five axes
+            pose = kin.fk(q, self.kin)  # the five axes
         except (ValueError, OverflowError):
             return
         for name, v in zip(_POSE_PROBES, pose, strict=True):

@@ -15,7 +15,7 @@ methods on their `VerbContext` (firmware.verbs) as on the PC itself.
 from __future__ import annotations
 
 import math
-from typing import Any, cast
+from typing import Any
 
 from firmware import dpm_map as dm
 from firmware import kinematics as kin
@@ -139,6 +139,6 @@ class PcForceInput:
 
     def _compensate_force(self) -> None:
         """Bias and tool gravity off the raw wrench, at the sensor's nominal rotation."""
-        r = kin.fk_rotation(cast(kin.Joints, self.q_meas), self.kin)
+        r = kin.fk_rotation(self.q_meas, self.kin)
         self.wrench_n = self.force_model.compensate(self.force_n, r)
         self.force_base_n = to_base(r, self.wrench_n)
