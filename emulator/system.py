@@ -20,7 +20,6 @@ from emulator.config import ACC_NODES, AXIS_INDEX, SystemConfig
 from emulator.dpm import DualPortMemory
 from emulator.probes import EventLog, ProbeRecorder
 from emulator.relay import MotorPowerRelay
-from emulator.sampling import SimNow, TruthSampler
 from emulator.traffic import TrafficNode, attach_traffic
 from firmware import canmatrix as cm
 from firmware.acc import AccFirmware
@@ -72,7 +71,7 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
     bus = CanBus(env, bitrate=cfg.bus.bitrate, epoch_ns=cfg.bus.epoch_ns, name=cfg.bus.name)
     plant = Plant(cfg.plant, rngs["plant"])
     pclock = PlantClock(env, plant)
-    dpm = DualPortMemory(cfg.dpm, SimNow(env))
+    dpm = DualPortMemory(cfg.dpm, lambda: env._now)  # the property would cost a call
 
     def rail(on: bool) -> None:
         pclock.sync().set_power(on)
@@ -107,9 +106,29 @@ def build_system(cfg: SystemConfig, seed: int) -> System:
 def _install_truth_probe(system: System) -> None:
     """Sample the plant's ground truth at ACC1's servo ticks (no extra events, no extra
     plant steps: the plant is already at that instant for the servo)."""
+    every = system.cfg.probes.truth_every_ticks
+    probes = system.probes
+    env = system.env
+    count = 0
+
     names = ("truth.tip_x_m", "truth.tip_y_m", "truth.tip_z_m", "truth.yaw_rad",
              "truth.pitch_rad", "truth.force_n", "truth.q0", "truth.q1", "truth.q2",
              "truth.q3", "truth.q4", "truth.power")
-    system.accs[0].tick_hooks.append(TruthSampler(
-        system.env, system.plant_clock, system.probes, names,
-        system.cfg.probes.truth_every_ticks))
+    plant = system.plant_clock
+    chans: list = []  # (times.append, values.append) per name, from the first sample on
+
+    def sample() -> None:
+        nonlocal count
+        count += 1
+        if count % every:
+            return
+        if not chans:
+            for name in names:
+                ts, vs = probes.channel(name)
+                chans.append((ts.append, vs.append))
+        t = env._now
+        for (t_append, v_append), value in zip(chans, plant.sync().probe(), strict=True):
+            t_append(t)
+            v_append(float(value))
+
+    system.accs[0].tick_hooks.append(sample)
