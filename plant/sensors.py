@@ -158,6 +158,7 @@ class ForceSensor:
             i = 0
         self._noise_i = i + 6
         sat = self._sat
-        return tuple([clip(w * g + o + n * s, -sat, sat) for w, g, o, n, s in
-                      zip(wrench, self._gain, self._bias, nz[i:i + 6], self._noise_std,
-                          strict=True)])
+        gain, bias, std = self._gain, self._bias, self._noise_std
+        # a loop over the six channels: compiled, a zip of five sequences is a generic call
+        return tuple([clip(wrench[k] * gain[k] + bias[k] + nz[i + k] * std[k], -sat, sat)
+                      for k in range(6)])
