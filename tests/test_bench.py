@@ -60,7 +60,7 @@ def test_bench_quick_prints_the_scenario_entry(capsys) -> None:
     assert math.isclose(move["efficiency_events"],
                         move["events_per_s"] / move["baseline_events_per_s"])
     assert out["system_vs_bare_event_rate"] == move["efficiency_events"]
-    assert out["compiled_kernel"] in {"numba", "python"}
+    assert out["compiled_kernel"] in {"numba", "python", "mypyc"}
     import firmware.acc  # compiled in a wheel build, the source in an editable install
 
     assert ("firmware.acc" in out["compiled_modules"]) == firmware.acc.__file__.endswith(".so")

@@ -82,6 +82,9 @@ class World:
         # The A/D reading of each SP sample (test_fw_recovery's Wall replaces it: a compiled
         # SafetyFirmware's on_sample cannot be replaced on the instance).
         self.sp_counts: Callable[[], tuple[int, ...]] = lambda: (0, 0, 0, 0, 0, 0)
+        # The NMT state each ideal ACC's heartbeat reports, operational unless a test sets it
+        # (test_fw_pc_nmt; a compiled PcFirmware's on_frame cannot be wrapped on the instance).
+        self.heartbeat_state: dict[int, int] = {}
         self.q_actual = list(q0)
         self.sp_cfg = SafetyConfig()
         self.dpm = Dpm()
@@ -128,7 +131,8 @@ class World:
             self.pc.on_frame(i, d)
         self.sp_hal.sent.clear()
         for n in (1, 2, 3):
-            self.pc.on_frame(0x700 + n, bytes([cm.STATE_OPERATIONAL]))
+            self.pc.on_frame(0x700 + n,
+                             bytes([self.heartbeat_state.get(n, cm.STATE_OPERATIONAL)]))
         self.pc_hal.sent.clear()
         self.pc.on_tick()
         ids = [i for i, _ in self.pc_hal.sent]

@@ -12,16 +12,7 @@ from firmware.commands import FaultReset, ServoOn
 
 def _servo_world() -> tuple[World, dict[int, int]]:
     w = World()
-    states: dict[int, int] = {}
-    orig = w.pc.on_frame
-
-    def on_frame(can_id: int, data: bytes) -> None:  # heartbeats as the test wants them
-        node = can_id - 0x700
-        if node in states:
-            data = bytes([states[node]])
-        orig(can_id, data)
-
-    w.pc.on_frame = on_frame
+    states = w.heartbeat_state  # heartbeats as the test wants them
     _ready(w)
     w.power = True
     w.pc_hal.pendant.append(ServoOn())

@@ -21,6 +21,9 @@ from plant.config import PITCH, Z
 from plant.kernel_env import KernelChoiceError
 
 ROOT = Path(__file__).resolve().parents[1]
+# numba compiles the step's Python source; a mypyc build has machine code in its place (its
+# step's bits are checked against the sources' by tests/test_compiled_build.py)
+_NUMBA_SOURCE = pytest.mark.skipif(joint_step.MYPYC, reason="a mypyc build: no source for numba")
 
 
 def _consts(cfg: PlantConfig) -> list[float]:
@@ -91,6 +94,7 @@ def test_plain_step_follows_the_equations() -> None:
             assert got[i] == pytest.approx(s[i] + h * got[5 + i], rel=1e-12, abs=1e-15)
 
 
+@_NUMBA_SOURCE
 def test_compiled_step_gives_the_plain_steps_bits() -> None:
     """numba's compilation of the same source, on float64 arrays, against the plain Python on
     lists: identical bits, step after step, including hard stops and sticking motors."""
@@ -137,7 +141,7 @@ def test_a_mypyc_build_runs_its_own_step_whatever_the_setting(
         joint_step._compile("fortran")
 
 
-@pytest.mark.skipif(joint_step.MYPYC, reason="the sources' kernel choice (a mypyc build has one)")
+@_NUMBA_SOURCE
 def test_kernel_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     """ROBODOC_EMU_KERNEL: python forces the plain step; auto compiles when numba imports and
     falls back silently when it does not; numba without numba warns; anything else is an error."""
@@ -159,6 +163,7 @@ def test_kernel_setting(monkeypatch: pytest.MonkeyPatch) -> None:
     assert name == "numba" and step is not joint_step.joint_step
 
 
+@_NUMBA_SOURCE
 def test_the_compiled_step_is_cached_in_the_user_cache_not_beside_the_module(tmp_path) -> None:
     """numba's cache files beside `plant/joint_step.py` would survive `pip uninstall` and
     leave a `plant` directory in site-packages that shadows a later editable install (the
