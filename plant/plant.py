@@ -371,8 +371,12 @@ class Plant(PlantEvents):
         else:
             loads = self._tool_loads(h, s[0:5], s[5:10], _sin(q4))
         x = self._x
-        joint_step.step(x, self._drives.inputs, loads, self._c, h)
-        if not isinstance(x, list):  # the compiled kernel's array (else x is s, updated)
+        if isinstance(x, list):
+            # The plain step on the state itself, called directly: in a compiled build it is
+            # machine code (mypyc) and this a native call, with no argument boxing.
+            joint_step.joint_step(x, self._drives.inputs, loads, self._c, h)
+        else:  # numba's kernel, on its float64 copy of the state
+            joint_step.step(x, self._drives.inputs, loads, self._c, h)
             self._s = x.tolist()
         self._stale = True
         if self._drives.rpm != self._drives.spin_target_rpm:
