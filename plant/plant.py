@@ -34,8 +34,6 @@ from plant.tool_contact import ToolContact
 from plant.truth import ContactInfo, Probe, Truth
 from plant.workspace import Workspace, build_default
 
-_sin = math.sin
-_cos = math.cos
 _tuple_new = tuple.__new__
 _NO_LOADS = (0.0, 0.0, 0.0, 0.0, 0.0)  # tool loads in free space
 
@@ -301,12 +299,12 @@ class Plant(PlantEvents):
         d0, d1, d2 = self._contact.delta
         if self._stale:
             # only the tool point is needed: the rigid point plus the end-effector deflection
-            s1, c1 = _sin(q0), _cos(q0)
+            s1, c1 = math.sin(q0), math.cos(q0)
             a12 = q0 + q1
-            s12, c12 = _sin(a12), _cos(a12)
+            s12, c12 = math.sin(a12), math.cos(a12)
             phi = a12 + q3
-            sf, cf = _sin(phi), _cos(phi)
-            sp, cp = _sin(q4), _cos(q4)
+            sf, cf = math.sin(phi), math.cos(phi)
+            sp, cp = math.sin(q4), math.cos(q4)
             tx, ty, tz = self._toff
             tipx = self._l1 * c1 + self._l2 * c12 + (cf * cp * tx + sf * ty - cf * sp * tz) + d0
             tipy = self._l1 * s1 + self._l2 * s12 + (sf * cp * tx - cf * ty - sf * sp * tz) + d1
@@ -369,7 +367,7 @@ class Plant(PlantEvents):
                 and version == self.workspace.version):
             loads = _NO_LOADS
         else:
-            loads = self._tool_loads(h, s[0:5], s[5:10], _sin(q4))
+            loads = self._tool_loads(h, s[0:5], s[5:10], math.sin(q4))
         x = self._x
         if isinstance(x, list):
             # The plain step on the state itself, called directly: in a compiled build it is
@@ -390,15 +388,15 @@ class Plant(PlantEvents):
         l1, l2 = self._l1, self._l2
         tx, ty, tz = self._toff
         # --- kinematics of the current state (the same formulas as _geom)
-        s1 = _sin(q0)
-        c1 = _cos(q0)
+        s1 = math.sin(q0)
+        c1 = math.cos(q0)
         a12 = q0 + q1
-        s12 = _sin(a12)
-        c12 = _cos(a12)
+        s12 = math.sin(a12)
+        c12 = math.cos(a12)
         phi = a12 + q3
-        sf = _sin(phi)
-        cf = _cos(phi)
-        cp = _cos(q4)
+        sf = math.sin(phi)
+        cf = math.cos(phi)
+        cp = math.cos(q4)
         rtx = cf * cp * tx + sf * ty - cf * sp * tz
         rty = sf * cp * tx - cf * ty - sf * sp * tz
         rtz = -sp * tx - cp * tz
