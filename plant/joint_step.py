@@ -31,14 +31,15 @@ import math
 import os
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from plant.kernel_env import ENV_VAR, kernel_choice
 
 # Layout of the constants vector `c` (one row of 8 per joint, then the arm's own numbers).
-JOINT_STRIDE = 8  # stiffness, damping, inertia, viscous, lower, upper, stop k, stop c
-ARM = 5 * JOINT_STRIDE  # ia, ib, id, w_z, m_z, j_roll, j_pitch, w_pitch
-N_CONST = ARM + 8
+# Final: constants in the compiled step, not a lookup in the module's dict at every use.
+JOINT_STRIDE: Final = 8  # stiffness, damping, inertia, viscous, lower, upper, stop k, stop c
+ARM: Final = 5 * JOINT_STRIDE  # ia, ib, id, w_z, m_z, j_roll, j_pitch, w_pitch
+N_CONST: Final = ARM + 8
 
 
 def joint_step(s: list[float], u: list[float], e: tuple[float, float, float, float, float],
