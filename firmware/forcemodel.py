@@ -79,12 +79,11 @@ class ForceModel:
     def gravity_wrench(self, r: np.ndarray) -> Wrench:
         """The tool's weight as the sensor measures it, sensor frame (N, N m).
 
-        Every RT tick: plain floats, the same operations as `_gravity_in_sensor` and
-        `numpy.cross` (-g times the third row of R, times the mass, then c x f)."""
-        r20, r21, r22 = np.asarray(r)[2].tolist()
-        ng = -self.gravity_mps2
+        Every RT tick: plain floats, the same operations as numpy's on arrays (the mass times
+        gravity on the sensor's axes, then c x f)."""
+        gx, gy, gz = _gravity_in_sensor(r, self.gravity_mps2)
         mass = self.mass_kg
-        f = (mass * (ng * r20), mass * (ng * r21), mass * (ng * r22))
+        f = (mass * gx, mass * gy, mass * gz)
         m = cross(self.com_m, f)
         return (f[0], f[1], f[2], m[0], m[1], m[2])
 
@@ -96,9 +95,12 @@ class ForceModel:
                 raw[3] - b[3] - g[3], raw[4] - b[4] - g[4], raw[5] - b[5] - g[5])
 
 
-def _gravity_in_sensor(r: np.ndarray, g: float) -> np.ndarray:
-    """R^T (0, 0, -g): gravity's acceleration on the sensor's axes."""
-    return -g * np.asarray(r)[2, :]
+def _gravity_in_sensor(r: np.ndarray, g: float) -> tuple[float, float, float]:
+    """R^T (0, 0, -g): gravity's acceleration on the sensor's axes (-g times R's third row,
+    in plain floats: the products numpy's `-g * r[2]` computes)."""
+    r20, r21, r22 = np.asarray(r)[2].tolist()
+    ng = -g
+    return (ng * r20, ng * r21, ng * r22)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
