@@ -75,13 +75,10 @@ class PcFirmware(PcForceInput):
                     for n in cfg.acc_nodes}
         self._emcy_codec = cm.message("ACC1_EMCY").codec  # same layout for every node
         self._sync_codec = cm.message("SYNC").codec
-        # Where each joint sits on the ACCs: node -> (axis index or None for the spindle) x2
-        self._layout = {n: tuple(cm.AXES.index(a) if k != "rpm" else None
+        # Where each joint sits on the ACCs, per node and channel: (axis index, or None for
+        # the spindle; units per raw count, KIND_SCALE of the channel's kind)
+        self._layout = {n: tuple((cm.AXES.index(a) if k != "rpm" else None, cm.KIND_SCALE[k])
                                  for a, k in cm.ACC_CHANNELS[n]) for n in cfg.acc_nodes}
-        # ... and each channel's scale (units per raw count: KIND_SCALE of its kind)
-        self._scales = {n: tuple((idx, cm.KIND_SCALE[k]) for idx, (_a, k)
-                                 in zip(self._layout[n], cm.ACC_CHANNELS[n], strict=True))
-                        for n in cfg.acc_nodes}
         self._ctl_word_sent: int | None = None  # PC_CONTROL as last written (kept over resets)
         self._reset_state()
 
@@ -161,7 +158,7 @@ class PcFirmware(PcForceInput):
         if can_id in self._pos:
             node, codec = self._pos[can_id]
             raw = codec.unpack(bytes(data))
-            for (idx, scale), r in zip(self._scales[node], raw, strict=True):
+            for (idx, scale), r in zip(self._layout[node], raw, strict=True):
                 if idx is not None:
                     self._pos_buf[idx] = r * scale
             self.pos_seen.add(node)
@@ -191,7 +188,7 @@ class PcFirmware(PcForceInput):
         out = []
         for n in self.cfg.acc_nodes:
             st = self.acc_status.get(n)
-            for ch, idx in enumerate(self._layout[n]):
+            for ch, (idx, _scale) in enumerate(self._layout[n]):
                 if idx is not None:
                     out.append(bool(st and st[4 * ch]))
         return out
@@ -371,7 +368,7 @@ class PcFirmware(PcForceInput):
                 # made-up position.  Its first ACCn_POSITION starts them (from q_meas).
                 continue
             raw = [round((self.spindle_rpm if idx is None else q[idx]) / scale)
-                   for idx, scale in self._scales[n]]
+                   for idx, scale in self._layout[n]]
             self.nmt.pdo(cm.RPDO_BASE[0] + n, self._sp_codecs[n].pack(*raw))
         fr = 1 if self._fault_reset_flag else 0
         self._fault_reset_flag = False
