@@ -110,7 +110,7 @@ class Plant(PlantEvents):
         xm[PITCH] += self._w_pitch * math.sin(qs[PITCH]) / self._k[PITCH]
         # The state, one flat list: q (output shafts), v, motor positions, motor velocities.
         self._s = qs + [0.0] * 5 + xm + [0.0] * 5
-        # The integrator's own copy (a float64 array for the compiled kernel; else the list).
+        # The integrator's own copy (a float64 array for numba's kernel; else the list).
         x = joint_step.vector(20)
         self._x: list[float] | np.ndarray
         if isinstance(x, list):
@@ -354,8 +354,9 @@ class Plant(PlantEvents):
         return kinematics.flange_rotation(g[4], self._s[PITCH])
 
     def _step(self, h: float) -> None:
-        """One semi-implicit Euler step of length h: tool loads, then `joint_step.step` (the
-        motor sides and output sides, compiled when numba is installed)."""
+        """One semi-implicit Euler step of length h: tool loads, then the joint step (the
+        motor sides and output sides: `joint_step.joint_step`, compiled by mypyc in a wheel
+        build, or numba's compilation of it)."""
         s = self._s
         q0, q1, q2, q3, q4 = s[0:5]
         # --- free space?  While the rigid tool point stays inside the cached clearance cube
